@@ -4,7 +4,7 @@
 One process, one run, everything side by side on the solar probe of Section 4 (1 to 4 stages,
 k <= 1.72659908, the bound inferred from Table 1):
 
-1. **Optimisation.** (a) the SciPy baseline of :mod:`sail_nlp.baseline` (Brent for one stage,
+1. **Optimisation.** (a) the SciPy baseline of :mod:`sail_nlp.surface.baseline` (Brent for one stage,
    trust-constr with finite differences for several, nested ``quad`` for Eq 12) and (b) sail_nlp
    with IPOPT from the same start: wall time (median, min, max of ``--repeats``), flight time,
    function evaluations, the time ratio, and whether sail_nlp's flight time is equal or better
@@ -31,7 +31,7 @@ Usage::
 
     python scripts/bench.py               # full run, human-readable (about 5 minutes)
     python scripts/bench.py --quick       # smoke run (under a minute)
-    python scripts/bench.py --json        # JSON on stdout (sail_nlp.io.dumps_json)
+    python scripts/bench.py --json        # JSON on stdout (sail_nlp.app.io.dumps_json)
     python scripts/bench.py --figure docs/figures/benchmarks_scaling.png
 """
 
@@ -60,8 +60,8 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # run from a checkout without installing
     sys.path.insert(0, str(ROOT))
 
-from sail_nlp import baseline  # noqa: E402
-from sail_nlp.baseline import PAPER_K_MAX, BaselineProblem, flight_time  # noqa: E402
+from sail_nlp.surface import baseline  # noqa: E402
+from sail_nlp.surface.baseline import PAPER_K_MAX, BaselineProblem, flight_time  # noqa: E402
 
 PROBLEM_FILE = ROOT / "problems" / "solar_probe.toml"
 
@@ -256,10 +256,10 @@ class Core:
     Two ways of timing sail_nlp, both from the baseline's start (every k = ``k_guess``, equal
     stage widths, no random starts):
 
-    * :meth:`solve` is one IPOPT solve of the core's NLP (``sail_nlp.transcription``) with the
-      core's own bounds and lifted-q guess (``sail_nlp.solve._bounds`` / ``_lifted_guess``):
+    * :meth:`solve` is one IPOPT solve of the core's NLP (``sail_nlp.surface.transcription``) with the
+      core's own bounds and lifted-q guess (``sail_nlp.surface.solve._bounds`` / ``_lifted_guess``):
       the like-for-like counterpart of one SciPy optimiser run.
-    * :meth:`solve_public` is ``sail_nlp.solve.solve`` end to end: the same IPOPT solve plus
+    * :meth:`solve_public` is ``sail_nlp.surface.solve.solve`` end to end: the same IPOPT solve plus
       the core's post-processing (2N-node error estimate, dense trajectory).
 
     Build time (CasADi graph, derivatives and ``nlpsol``) is measured on a fresh transcription,
@@ -269,7 +269,8 @@ class Core:
     """
 
     def __init__(self, problem_file: Path) -> None:
-        from sail_nlp import io, solve, spec, transcription
+        from sail_nlp.app import io
+        from sail_nlp.surface import solve, spec, transcription
 
         self.tr, self.sv, self.spec = transcription, solve, spec
         self.problem = spec.parse_problem(io.read_toml(problem_file), str(problem_file))
@@ -335,7 +336,7 @@ class Core:
         }
 
     def solve_public(self, n_stages: int, nodes_per_stage: int) -> dict[str, Any]:
-        """``sail_nlp.solve.solve`` on the single-start problem; wall time of the call."""
+        """``sail_nlp.surface.solve.solve`` on the single-start problem; wall time of the call."""
         prob = self.problem_for(n_stages, nodes_per_stage)
         t0 = time.perf_counter()
         res, _ = self.sv.solve(prob)
@@ -392,7 +393,7 @@ def load_core() -> tuple[Core | None, str]:
 
 def check_problem_file(problem: BaselineProblem) -> dict[str, Any]:
     """Cross-check the baseline's hard-coded probe against problems/solar_probe.toml."""
-    from sail_nlp import io
+    from sail_nlp.app import io
 
     raw = io.read_toml(PROBLEM_FILE)
     same = (
@@ -968,7 +969,7 @@ def _cli_timing(repeats: int) -> list[dict[str, Any]]:
     import tempfile
 
     exe = Path(sys.executable).with_name("sail-nlp")
-    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "sail_nlp.cli"]
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "sail_nlp.app.cli"]
     rows = []
     for flags in (["--no-verify"], []):
         walls, docs = [], []
@@ -1022,12 +1023,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     results = run(args, log)
     if args.figure is not None and "sail_nlp_nodes" in results.get("scaling", {}):
-        from sail_nlp.io import save_figure
-        from sail_nlp.plots import plot_benchmark_scaling
+        from sail_nlp.app.io import save_figure
+        from sail_nlp.app.plots import plot_benchmark_scaling
 
         log(f"figure: {save_figure(plot_benchmark_scaling(results['scaling']), args.figure)}")
     if args.json:
-        from sail_nlp.io import dumps_json
+        from sail_nlp.app.io import dumps_json
 
         print(dumps_json(results))
     return 0

@@ -27,8 +27,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from sail_nlp import io
-from sail_nlp.sweep import load_rows, run_sweep, validate_sweep
+from sail_nlp.app import io
+from sail_nlp.app.sweep import load_rows, run_sweep, validate_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = (

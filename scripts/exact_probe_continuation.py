@@ -12,7 +12,7 @@ the previous solution (its dense collocation polynomials as a trajectory guess):
    (the sail is at 83 deg cone near the 0.14 AU perihelion, where the tilt turns fast).
 
 Prints t_f and the independent verifier's checks of every stage; with OUT.json, writes the
-summary there (sail_nlp.io). About 20 s on a 2-core machine.
+summary there (sail_nlp.app.io). About 20 s on a 2-core machine.
 
 ``--sphere``: instead, how long the sphere a = R = 0.5 AU can be held from the holdable start of
 problems/exact_solar_probe_sphere_holdable.toml, choosing at every instant (RK4, 0.002 TU) the
@@ -31,7 +31,7 @@ import numpy as np
 
 from sail_nlp import exact as E
 from sail_nlp import verify as V
-from sail_nlp.io import read_toml, write_json
+from sail_nlp.app.io import read_toml, write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 

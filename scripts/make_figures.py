@@ -1,9 +1,9 @@
 """Regenerate every paper figure (Garrido & Esguerra 2023, Figs 3-8) into docs/figures/.
 
 Each paper case is a problem file in problems/ (fig3_constant_clock.toml, fig4_periodic.toml,
-fig5_6_probe_optima.toml). This script runs each through :mod:`sail_nlp.runner` (the full
+fig5_6_probe_optima.toml). This script runs each through :mod:`sail_nlp.app.run` (the full
 report of each goes to ``runs/paper/<name>/``) and draws the figures of docs/figures.md from
-the results with :mod:`sail_nlp.plots`, written by :mod:`sail_nlp.io`. It also writes
+the results with :mod:`sail_nlp.app.plots`, written by :mod:`sail_nlp.app.io`. It also writes
 docs/figures/numbers.json with the numbers quoted in docs/figures.md.
 
 Usage::
@@ -18,8 +18,8 @@ import sys
 import time
 from pathlib import Path
 
-from sail_nlp import io, plots
-from sail_nlp.runner import MemberOutcome, legend_label, load_run_file, write_run
+from sail_nlp.app import io, plots
+from sail_nlp.app.run import MemberOutcome, legend_label, load_run_file, write_run
 
 ROOT = Path(__file__).resolve().parents[1]
 

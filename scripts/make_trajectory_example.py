@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sail_nlp import io
+from sail_nlp.app import io
 from sail_nlp.constants import MU_SUN
 from sail_nlp.verify import parse_trajectory, sun_facing_kepler_trajectory, verify_trajectory
 

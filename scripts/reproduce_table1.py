@@ -1,6 +1,6 @@
 """Reproduce Table 1 of Garrido & Esguerra (solar probe, Section 4) and go beyond it.
 
-Writes docs/table1.md (through sail_nlp.io): Table 1 next to our optima (k, transition points
+Writes docs/table1.md (through sail_nlp.app.io): Table 1 next to our optima (k, transition points
 (r, theta, phi), flight times), the paper's own parameters evaluated with our Eq 12, the effect of
 the cone angle misprint, the optimum with the k bound lifted, 8 and 16 stages, and the free
 control law.
@@ -17,9 +17,9 @@ from pathlib import Path
 
 from scipy.optimize import brentq
 
-from sail_nlp import io
-from sail_nlp.solve import evaluate, solve
-from sail_nlp.spec import Problem, parse_problem
+from sail_nlp.app import io
+from sail_nlp.surface.solve import evaluate, solve
+from sail_nlp.surface.spec import Problem, parse_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM_FILE = ROOT / "problems" / "solar_probe.toml"

@@ -19,9 +19,10 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from sail_nlp import io, verify
-from sail_nlp.solve import solve
-from sail_nlp.spec import parse_problem
+from sail_nlp import verify
+from sail_nlp.app import io
+from sail_nlp.surface.solve import solve
+from sail_nlp.surface.spec import parse_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEM_FILE = ROOT / "problems" / "solar_probe.toml"

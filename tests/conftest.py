@@ -6,8 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from sail_nlp.io import read_toml
-from sail_nlp.spec import Problem, parse_problem
+from sail_nlp.app.io import read_toml
+from sail_nlp.surface.spec import Problem, parse_problem
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBE_FILE = ROOT / "problems" / "solar_probe.toml"

@@ -1,4 +1,4 @@
-"""Tests of the SciPy baseline (sail_nlp.baseline): Eq 12 / Eq 22 and the paper's optimisers."""
+"""Tests of the SciPy baseline (sail_nlp.surface.baseline): Eqs 12 and 22, the optimisers."""
 
 from __future__ import annotations
 
@@ -8,14 +8,14 @@ import math
 import numpy as np
 import pytest
 
-from sail_nlp.baseline import (
+from sail_nlp.inputs.errors import InputError
+from sail_nlp.surface.baseline import (
     PAPER_K_MAX,
     BaselineProblem,
     flight_time,
     optimize_multistage,
     optimize_single_stage,
 )
-from sail_nlp.errors import InputError
 
 # paper Table 1, single stage: k = 1.50968650, 157.83 d
 PAPER_K_SINGLE = 1.50968650

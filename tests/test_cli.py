@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from sail_nlp.cli import main
+from sail_nlp.app.cli import main
 from tests.conftest import PROBE_FILE
 
 # Paper, Table 1, single stage: k = 1.50968650 gives 157.83 d.
@@ -153,7 +153,7 @@ def test_malformed_toml(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
 def test_console_script_has_no_traceback_on_bad_input(tmp_path: Path) -> None:
     path = _write(tmp_path, PROBE_FILE.read_text().replace("beta = 0.15", "beta = -1"))
     proc = subprocess.run(
-        [sys.executable, "-m", "sail_nlp.cli", "solve", str(path)],
+        [sys.executable, "-m", "sail_nlp.app.cli", "solve", str(path)],
         capture_output=True,
         text=True,
         cwd=tmp_path,

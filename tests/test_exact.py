@@ -11,9 +11,9 @@ import pytest
 
 from sail_nlp import exact as E
 from sail_nlp import verify as V
-from sail_nlp.cli import main
+from sail_nlp.app.cli import main
 from sail_nlp.constants import MU_SUN
-from sail_nlp.errors import InputError
+from sail_nlp.inputs.errors import InputError
 
 # Kelley (1962); Bryson & Ho, "Applied Optimal Control"; Bryson, "Dynamic Optimization",
 # problem 4.7.21: minimum-time Earth->Mars orbit transfer of an ideal solar sail, planar,
@@ -255,12 +255,12 @@ def test_semi_analytic_single_stage_time_from_pole() -> None:
 
 
 def test_semi_analytic_start_agrees_with_the_core_model() -> None:
-    # sail_nlp's single-stage optimum k = 1.6240902: the core (sail_nlp.solve.evaluate on
+    # sail_nlp's single-stage optimum k = 1.6240902: the core (sail_nlp.surface.solve.evaluate on
     # problems/solar_probe.toml, Eq 12 by Gauss-Legendre collocation) gives 156.5789 d from the
     # pole to 80 deg; this module's trapezoid quadrature of the same Eqs 9-12 must agree.
-    from sail_nlp.io import read_toml
-    from sail_nlp.solve import evaluate
-    from sail_nlp.spec import parse_problem
+    from sail_nlp.app.io import read_toml
+    from sail_nlp.surface.solve import evaluate
+    from sail_nlp.surface.spec import parse_problem
 
     prob = parse_problem(read_toml(ROOT / "problems" / "solar_probe.toml"), "solar_probe.toml")
     core, _ = evaluate(prob, [1.6240902])
@@ -347,7 +347,7 @@ PROBE_SPHERE = ROOT / "problems" / "exact_solar_probe_sphere_holdable.toml"
 
 
 def _probe(path: Path) -> tuple[E.ExactResult, V.VerificationReport]:
-    from sail_nlp.io import read_toml
+    from sail_nlp.app.io import read_toml
 
     res = E.solve_exact(E.config_from_mapping(read_toml(path), path.name))
     rep = V.verify_trajectory(V.parse_trajectory(res.trajectory_dict(), path.name))
@@ -402,7 +402,7 @@ def test_sphere_pins_the_speed_and_the_semi_analytic_start_is_outside() -> None:
     v2 = float(np.sum(st["velocity"][0] ** 2)) / MU_SUN
     assert v2 > hi  # too fast for any ideal sail to keep it on the sphere
     # the holdable start of problems/exact_solar_probe_sphere_holdable.toml is mid-range
-    from sail_nlp.io import read_toml
+    from sail_nlp.app.io import read_toml
 
     cfg = E.config_from_mapping(read_toml(PROBE_SPHERE), PROBE_SPHERE.name)
     x0 = E._canonical_initial(cfg)
@@ -424,7 +424,7 @@ def test_sphere_in_surface_balance_needs_half_of_gravity() -> None:
 
 
 def test_smooth_final_control_config_and_extrapolation() -> None:
-    from sail_nlp.io import read_toml
+    from sail_nlp.app.io import read_toml
 
     cfg = E.config_from_mapping(read_toml(PROBE_FREE), PROBE_FREE.name)
     assert cfg.smooth_final_control and cfg.warm_barrier

@@ -8,12 +8,12 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from sail_nlp import model
-from sail_nlp.baseline import BaselineProblem, flight_time
-from sail_nlp.quadrature import legendre_rule
-from sail_nlp.solve import evaluate, make_design, parameters_of, transcription_of
-from sail_nlp.spec import Problem, parse_problem
-from sail_nlp.surfaces import Cylinder, DisplacedSphere, ExpressionSurface
+from sail_nlp.surface import model
+from sail_nlp.surface.baseline import BaselineProblem, flight_time
+from sail_nlp.surface.quadrature import legendre_rule
+from sail_nlp.surface.solve import evaluate, make_design, parameters_of, transcription_of
+from sail_nlp.surface.spec import Problem, parse_problem
+from sail_nlp.surface.surfaces import Cylinder, DisplacedSphere, ExpressionSurface
 
 # Paper, Table 1, single stage: k = 1.50968650 gives 157.83 d.
 PAPER_K_SINGLE = 1.50968650
@@ -107,7 +107,7 @@ def test_single_stage_against_the_paper(probe: Problem) -> None:
     ],
 )
 def test_collocation_agrees_with_adaptive_quadrature(probe: Problem, ks, transitions_deg) -> None:
-    # the independent reference: nested adaptive scipy quad of Eq 12 (sail_nlp.baseline);
+    # the independent reference: nested adaptive scipy quad of Eq 12 (sail_nlp.surface.baseline);
     # k and transitions of the multi-stage cases are the paper's Table 1 rows
     ours, _ = evaluate(probe.with_stages(len(ks)), ks, transitions_deg)
     ref = flight_time(

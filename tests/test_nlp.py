@@ -9,7 +9,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from sail_nlp.solve import (
+from sail_nlp.surface.solve import (
     _bounds,
     _lifted_guess,
     evaluate,
@@ -19,7 +19,7 @@ from sail_nlp.solve import (
     solve,
     transcription_of,
 )
-from sail_nlp.spec import Problem, parse_problem
+from sail_nlp.surface.spec import Problem, parse_problem
 
 # Paper, Table 1 (flight times in days; k of the first stage of the multi-stage rows).
 PAPER_TIMES_DAYS = {1: 157.83, 2: 144.34, 3: 142.18, 4: 140.95}

@@ -14,10 +14,10 @@ import shutil
 import numpy as np
 import pytest
 
-from sail_nlp import transcription
-from sail_nlp.solve import layout_of, make_design, parameters_of, solve, transcription_of
-from sail_nlp.spec import Problem
-from sail_nlp.transcription import BUILD_COUNTS, FlightTimeTranscription, Layout
+from sail_nlp.surface import transcription
+from sail_nlp.surface.solve import layout_of, make_design, parameters_of, solve, transcription_of
+from sail_nlp.surface.spec import Problem
+from sail_nlp.surface.transcription import BUILD_COUNTS, FlightTimeTranscription, Layout
 
 
 def test_solver_is_built_once_per_structure(probe: Problem) -> None:

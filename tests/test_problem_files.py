@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from sail_nlp.cli import main
+from sail_nlp.app.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 PROBLEMS = sorted((ROOT / "problems").glob("*.toml"))

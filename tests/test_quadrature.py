@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from numpy.polynomial import legendre as leg
 
-from sail_nlp.quadrature import element_sizes, legendre_rule, stage_rule
+from sail_nlp.surface.quadrature import element_sizes, legendre_rule, stage_rule
 
 
 def _reference_integration_matrix(n: int, targets: np.ndarray) -> np.ndarray:

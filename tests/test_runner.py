@@ -1,4 +1,4 @@
-"""sail-nlp validate / run (sail_nlp.runner): bad input, reports, re-runs, helpers (issue 4)."""
+"""sail-nlp validate / run (sail_nlp.app.run): bad input, reports, re-runs, helpers (issue 4)."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sail_nlp import plots
-from sail_nlp.cli import main
-from sail_nlp.runner import (
+from sail_nlp.app import plots
+from sail_nlp.app.cli import main
+from sail_nlp.app.run import (
     CSV_HEADER,
     ProgressLine,
     key_line_numbers,

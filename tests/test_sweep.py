@@ -20,10 +20,9 @@ from typing import Any
 
 import pytest
 
-from sail_nlp import io
-from sail_nlp.cli import main
-from sail_nlp.errors import InputError
-from sail_nlp.sweep import (
+from sail_nlp.app import io
+from sail_nlp.app.cli import main
+from sail_nlp.app.sweep import (
     SCHEDULING_COLUMNS,
     STATUS_CRASHED,
     STATUS_EXCEPTION,
@@ -33,6 +32,7 @@ from sail_nlp.sweep import (
     run_sweep,
     validate_sweep,
 )
+from sail_nlp.inputs.errors import InputError
 
 ROOT = Path(__file__).resolve().parents[1]
 SRC = "test.toml"
@@ -241,7 +241,7 @@ def test_cli_bad_input_exits_2_and_writes_nothing(
 
 @pytest.fixture(scope="module")
 def local_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Any, Path]:
-    from sail_nlp.io import read_toml
+    from sail_nlp.app.io import read_toml
 
     probe = read_toml(ROOT / "problems" / "solar_probe.toml")
     d = validate_sweep(small(probe, BETA_STAGES), SRC)
@@ -294,7 +294,7 @@ def test_local_cluster_gives_identical_rows(local_run: tuple[Any, Path], tmp_pat
 
 
 def test_report_and_figures(local_run: tuple[Any, Path]) -> None:
-    from sail_nlp.sweep import SweepSummary, write_report
+    from sail_nlp.app.sweep import SweepSummary, write_report
 
     d, out = local_run
     totals = io.read_json(out / "sweep.json")["totals"]
@@ -338,14 +338,14 @@ def test_infeasible_point_is_a_row(probe_raw: dict, tmp_path: Path) -> None:
 def test_exception_inside_run_point_is_a_row(
     probe_raw: dict, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import sail_nlp.solve
+    import sail_nlp.surface.solve
 
     d = validate_sweep(small(probe_raw, {"grid": {"sail.beta": [0.1]}}), SRC)
 
     def boom(problem: Any) -> Any:
         raise ZeroDivisionError("injected in solve")
 
-    monkeypatch.setattr(sail_nlp.solve, "solve", boom)
+    monkeypatch.setattr(sail_nlp.surface.solve, "solve", boom)
     result = run_point(d.points[0].task(SRC, False))
     assert result["status"] == STATUS_EXCEPTION and result["success"] is False
     assert "ZeroDivisionError: injected in solve" in result["message"]
@@ -386,7 +386,7 @@ def test_resume_after_kill(probe_raw: dict, tmp_path: Path) -> None:
         [
             sys.executable,
             "-m",
-            "sail_nlp.cli",
+            "sail_nlp.app.cli",
             "sweep",
             str(path),
             "--out",
@@ -487,7 +487,7 @@ def test_csv_append_and_torn_tail(tmp_path: Path) -> None:
 
 
 def test_example_sweep_file_is_valid() -> None:
-    from sail_nlp.io import read_toml
+    from sail_nlp.app.io import read_toml
 
     path = ROOT / "problems" / "sweep_beta_stages.toml"
     d = validate_sweep(read_toml(path), str(path))

@@ -21,9 +21,9 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from sail_nlp import io, plots
+from sail_nlp.app import io, plots
 from sail_nlp.constants import MU_SUN
-from sail_nlp.errors import InputError
+from sail_nlp.inputs.errors import InputError
 from sail_nlp.verify import (
     ControlLaw,
     LawStage,

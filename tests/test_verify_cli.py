@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from sail_nlp.cli import main
+from sail_nlp.app.cli import main
 from sail_nlp.verify import sun_facing_kepler_trajectory
 from tests.conftest import PROBE_FILE, ROOT
 

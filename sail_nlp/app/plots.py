@@ -1,7 +1,7 @@
 """Figures of sail_nlp (the only module that imports matplotlib).
 
 Figures are built on ``matplotlib.figure.Figure`` with an Agg canvas, never pyplot: nothing needs
-closing, no display is needed, and callers save them with :func:`sail_nlp.io.save_figure`.
+closing, no display is needed, and callers save them with :func:`sail_nlp.app.io.save_figure`.
 """
 
 from __future__ import annotations
@@ -164,7 +164,7 @@ def plot_verification_residuals(report: VerificationReport) -> Figure:
 
 
 # --- sweeps ---------------------------------------------------------------------------------
-# Figures of `sail-nlp sweep` (sail_nlp.sweep). They take plain rows (mappings with the swept
+# Figures of `sail-nlp sweep` (sail_nlp.app.sweep). They take plain rows (mappings with the swept
 # paths as keys, "success" and "flight_time_days"), one per combination of swept inputs.
 
 

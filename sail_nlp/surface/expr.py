@@ -3,7 +3,7 @@
 The expression is parsed with :mod:`ast` and only a whitelist of nodes is translated:
 numbers, the variable ``theta`` (radians), named parameters, ``pi``, ``+ - * / **``, unary minus,
 and a fixed set of functions. Anything else (attributes, subscripts, comprehensions, other
-names or calls) is rejected with an :class:`~sail_nlp.errors.InputError`.
+names or calls) is rejected with an :class:`~sail_nlp.inputs.errors.InputError`.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import Any
 
 import casadi as ca
 
-from sail_nlp.errors import InputError
+from sail_nlp.inputs.errors import InputError
 
 _FUNCTIONS: dict[str, Callable[[Any], Any]] = {
     "sin": ca.sin,

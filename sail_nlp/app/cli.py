@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from sail_nlp.errors import InputError
+from sail_nlp.inputs.errors import InputError
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -30,8 +30,8 @@ def _floats(text: str, option: str) -> list[float]:
 
 
 def _load(path: str, stages: int | None = None):  # -> Problem
-    from sail_nlp.io import read_toml
-    from sail_nlp.spec import parse_problem
+    from sail_nlp.app.io import read_toml
+    from sail_nlp.surface.spec import parse_problem
 
     problem = parse_problem(read_toml(path), path)
     if stages is not None:
@@ -42,9 +42,9 @@ def _load(path: str, stages: int | None = None):  # -> Problem
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from sail_nlp import io
-    from sail_nlp.report import evaluation_document
-    from sail_nlp.solve import evaluate
+    from sail_nlp.app import io
+    from sail_nlp.app.report import evaluation_document
+    from sail_nlp.surface.solve import evaluate
 
     t0 = time.perf_counter()
     controls = _floats(args.k, "--k")
@@ -77,9 +77,9 @@ def _verify_solution(problem: Any, trajectory: dict[str, Any]) -> dict[str, Any]
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
-    from sail_nlp import io
-    from sail_nlp.report import solution_document
-    from sail_nlp.solve import solve
+    from sail_nlp.app import io
+    from sail_nlp.app.report import solution_document
+    from sail_nlp.surface.solve import solve
 
     t0 = time.perf_counter()
     problem = _load(args.problem, args.stages)
@@ -141,12 +141,13 @@ def _print_summary(doc: dict[str, Any], out: Path) -> None:
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
-    from sail_nlp import io, verify
+    from sail_nlp import verify
+    from sail_nlp.app import io
 
     data = io.read_json(args.file)
     thresholds_table = None
     if args.problem:
-        from sail_nlp.spec import parse_problem
+        from sail_nlp.surface.spec import parse_problem
 
         thresholds_table = parse_problem(io.read_toml(args.problem), args.problem).verification
     elif isinstance(data, dict) and isinstance(data.get("problem"), dict):
@@ -165,7 +166,7 @@ def cmd_verify(args: argparse.Namespace) -> int:
 
 
 def _verification_figures(report: Any, out: Path) -> dict[str, str]:
-    from sail_nlp import io, plots
+    from sail_nlp.app import io, plots
 
     figures = {}
     for name, make in (
@@ -209,14 +210,14 @@ def build_parser() -> argparse.ArgumentParser:
     # solve does not pay for them).
     p = sub.add_parser("validate", help="check a problem file without solving")
     p.add_argument("problem", help="problem file (TOML)")
-    p.set_defaults(func=_lazy("sail_nlp.runner", "cmd_validate"))
+    p.set_defaults(func=_lazy("sail_nlp.app.run", "cmd_validate"))
 
     p = sub.add_parser("run", help="do what the file asks (evaluate, family or solve) and report")
     p.add_argument("problem", help="problem file (TOML)")
     p.add_argument("--out", help="report directory (default runs/NAME)")
     p.add_argument("--stages", type=int, help="number of stages (overrides control.stages)")
     p.add_argument("--quick", action="store_true", help="low resolution, for a smoke run")
-    p.set_defaults(func=_lazy("sail_nlp.runner", "cmd_run"))
+    p.set_defaults(func=_lazy("sail_nlp.app.run", "cmd_run"))
 
     p = sub.add_parser("sweep", help="trade-study sweep over the file's [sweep] grid")
     p.add_argument("problem", help="problem file (TOML) with a [sweep] table")
@@ -224,13 +225,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", help="dask.distributed scheduler ADDRESS, or 'local'")
     p.add_argument("--out", help="output directory (default runs/NAME-sweep)")
     p.add_argument("--resume", action="store_true", help="skip points already in the output")
-    p.set_defaults(func=_lazy("sail_nlp.sweep", "cmd_sweep"))
+    p.set_defaults(func=_lazy("sail_nlp.app.sweep", "cmd_sweep"))
 
     p = sub.add_parser("ocp", help="exact-dynamics minimum-time solve of Eq 1 ([exact] table)")
     p.add_argument("problem", help="problem file (TOML) with an [exact] table")
     p.add_argument("--out", help="output directory (default runs/NAME-exact)")
     p.add_argument("--no-verify", action="store_true", help="skip the independent verification")
-    p.set_defaults(func=_lazy("sail_nlp.exact_cli", "cmd_ocp"))
+    p.set_defaults(func=_lazy("sail_nlp.app.ocp", "cmd_ocp"))
     return parser
 
 

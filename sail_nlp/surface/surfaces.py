@@ -16,7 +16,7 @@ from typing import Any, Literal, Protocol
 import casadi as ca
 import numpy as np
 
-from sail_nlp.expr import parse_expression
+from sail_nlp.surface.expr import parse_expression
 
 
 class Surface(Protocol):

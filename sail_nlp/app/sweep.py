@@ -16,10 +16,11 @@ file::
     "surface.radius_au" = [0.5, 0.6]
 
 Every point is built by editing a deep copy of the file's mapping and calling
-:func:`~sail_nlp.spec.parse_problem`, so :func:`validate_sweep` rejects a bad point before
+:func:`~sail_nlp.surface.spec.parse_problem`, so :func:`validate_sweep` rejects a bad point before
 anything runs. :func:`run_sweep` solves the points (workers build each CasADi structure once and
 reuse it: beta, mu and the theta range are NLP parameters, see
-:func:`~sail_nlp.transcription.get_transcription`), appends one CSV row per point as it finishes
+:func:`~sail_nlp.surface.transcription.get_transcription`),
+appends one CSV row per point as it finishes
 (flushed and fsynced) and resumes an interrupted sweep without repeating or losing a row.
 A point that fails (solver failure, an exception, even a crashed worker) is a row with its
 status, never a crash of the sweep. :func:`cmd_sweep` is ``sail-nlp sweep``.
@@ -49,8 +50,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sail_nlp.errors import InputError
-from sail_nlp.spec import fit_stage_count
+from sail_nlp.inputs.errors import InputError
+from sail_nlp.surface.spec import fit_stage_count
 
 SWEEP_SCHEMA = "sail_nlp.sweep/1"
 RESULTS_FILE = "results.csv"
@@ -281,8 +282,8 @@ def point_key(inputs: Mapping[str, Number], seed: int) -> str:
 
 def _structure_and_cost(problem: Any) -> tuple[str, float]:
     """What decides the CasADi graph (so grouping by it keeps rebuilds rare) and a cost guess."""
-    from sail_nlp.solve import layout_of
-    from sail_nlp.transcription import surface_key
+    from sail_nlp.surface.solve import layout_of
+    from sail_nlp.surface.transcription import surface_key
 
     structure = _hash(
         [
@@ -302,7 +303,7 @@ def validate_sweep(raw: Mapping[str, Any], source: str) -> SweepDefinition:
     Parameters
     ----------
     raw
-        The problem file's mapping (as read by :func:`sail_nlp.io.read_toml`).
+        The problem file's mapping (as read by :func:`sail_nlp.app.io.read_toml`).
     source
         The file name, for error messages.
 
@@ -316,9 +317,9 @@ def validate_sweep(raw: Mapping[str, Any], source: str) -> SweepDefinition:
     InputError
         Naming ``sweep.<key>`` for a missing or malformed table, an unknown or non-numeric key
         path, a bad value list, list axes of unequal length, or a point that
-        :func:`~sail_nlp.spec.parse_problem` rejects (the message names the point).
+        :func:`~sail_nlp.surface.spec.parse_problem` rejects (the message names the point).
     """
-    from sail_nlp.spec import parse_problem
+    from sail_nlp.surface.spec import parse_problem
 
     base = parse_problem(raw, source)  # the file itself must be valid first
     table = raw.get("sweep")
@@ -429,7 +430,7 @@ def _parse_point(
     seed: int,
     axes: Sequence[Axis],
 ) -> Any:
-    from sail_nlp.spec import parse_problem
+    from sail_nlp.surface.spec import parse_problem
 
     try:
         return parse_problem(point_raw, source)
@@ -468,11 +469,11 @@ def worker_id() -> str:
 def _builds_so_far() -> int:
     """Expensive CasADi objects this process has built (NLP graphs, IPOPT solvers, ...).
 
-    From :data:`sail_nlp.transcription.BUILD_COUNTS`, without ``"map"``: mapped Functions are
-    made per sample count of a dense trajectory, so they vary from point to point even when the
-    structure is reused.
+    From :data:`sail_nlp.surface.transcription.BUILD_COUNTS`, without ``"map"``: mapped
+    Functions are made per sample count of a dense trajectory, so they vary from point to point
+    even when the structure is reused.
     """
-    from sail_nlp import transcription
+    from sail_nlp.surface import transcription
 
     counts = getattr(transcription, "BUILD_COUNTS", None)
     if counts is None:  # pragma: no cover - a transcription without counters
@@ -524,8 +525,8 @@ def run_point(task: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def _solve_point(task: Mapping[str, Any]) -> dict[str, Any]:
-    from sail_nlp.solve import solve
-    from sail_nlp.spec import parse_problem
+    from sail_nlp.surface.solve import solve
+    from sail_nlp.surface.spec import parse_problem
 
     problem = parse_problem(task["raw"], task["source"])
     result, trajectory = solve(problem)
@@ -1125,8 +1126,8 @@ def run_sweep(
     InputError
         ``--out`` holds another sweep's results, or ``--resume`` meets a changed problem file.
     """
-    from sail_nlp import io
-    from sail_nlp.report import package_versions
+    from sail_nlp.app import io
+    from sail_nlp.app.report import package_versions
 
     out = Path(out)
     workers = default_workers() if workers is None else workers
@@ -1264,7 +1265,7 @@ def run_sweep(
 
 def load_rows(definition: SweepDefinition, out: str | os.PathLike[str]) -> list[dict[str, Any]]:
     """The typed rows of ``out/results.csv`` that belong to this sweep, in point order."""
-    from sail_nlp import io
+    from sail_nlp.app import io
 
     _, rows, _ = io.read_csv_rows(Path(out) / RESULTS_FILE)
     keys = {p.key: p.index for p in definition.points}
@@ -1292,7 +1293,7 @@ def write_report(
     definition: SweepDefinition, summary: SweepSummary, out: str | os.PathLike[str]
 ) -> Path:
     """report.md with a results table and figures (flight time per swept key, heat map of two)."""
-    from sail_nlp import io, plots
+    from sail_nlp.app import io, plots
 
     out = Path(out)
     rows = load_rows(definition, out)
@@ -1362,7 +1363,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     Returns 0 when every point ran (points that did not converge are rows with their status),
     2 for bad input (raised as :class:`InputError` to the CLI), 130 if interrupted.
     """
-    from sail_nlp.io import read_toml
+    from sail_nlp.app.io import read_toml
 
     definition = validate_sweep(read_toml(args.problem), args.problem)
     out = Path(args.out) if args.out else Path("runs") / f"{definition.name}-sweep"

@@ -40,7 +40,7 @@ from scipy.integrate import quad, solve_ivp
 from scipy.optimize import Bounds, LinearConstraint, minimize, minimize_scalar
 
 from sail_nlp.constants import MU_SUN
-from sail_nlp.errors import InputError
+from sail_nlp.inputs.errors import InputError
 
 __all__ = [
     "PAPER_K_MAX",

@@ -34,7 +34,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from sail_nlp.constants import MU_SUN
-from sail_nlp.errors import InputError
+from sail_nlp.inputs.errors import InputError
 
 #: Radius of the Sun, AU: no terminal set or initial state may lie inside it.
 SUN_RADIUS_AU: float = 0.00465

@@ -3,7 +3,7 @@
 :func:`parse_problem` turns the mapping read from a TOML problem file into a frozen
 :class:`Problem`. Every key is checked: unknown keys (with a "did you mean" suggestion), missing
 fields, wrong types, out-of-range values, inverted bounds and surfaces undefined on the requested
-theta range raise :class:`~sail_nlp.errors.InputError` naming the file and the key path.
+theta range raise :class:`~sail_nlp.inputs.errors.InputError` naming the file and the key path.
 
 Units in files: AU, days, degrees. Units in :class:`Problem`: the same as the file (degrees are
 converted to radians only by the transcription).
@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from sail_nlp.constants import MU_SUN
-from sail_nlp.errors import InputError
-from sail_nlp.surfaces import Cylinder, DisplacedSphere, ExpressionSurface, Surface
+from sail_nlp.inputs.errors import InputError
+from sail_nlp.surface.surfaces import Cylinder, DisplacedSphere, ExpressionSurface, Surface
 
 CONTROL_LAWS = ("periodic", "constant_clock", "free")
 
@@ -325,10 +325,10 @@ _TOP_LEVEL = (
     "verification",
     "constants",
     # validated by the modules that use them, not here:
-    "run",  # what `sail-nlp run` does (sail_nlp.runner)
-    "family",  # a one-parameter family (sail_nlp.runner)
-    "report",  # report options (sail_nlp.runner)
-    "sweep",  # trade-study grid (sail_nlp.sweep)
+    "run",  # what `sail-nlp run` does (sail_nlp.app.run)
+    "family",  # a one-parameter family (sail_nlp.app.run)
+    "report",  # report options (sail_nlp.app.run)
+    "sweep",  # trade-study grid (sail_nlp.app.sweep)
 )
 
 

@@ -11,8 +11,8 @@ staged directory that replaces ``--out`` only when everything is written:
 - ``verification.json`` and ``verification.md`` (unless ``--no-verify``);
 - ``ipopt.log``: IPOPT's log of every mesh (IPOPT's ``output_file``).
 
-Exit codes (sail_nlp.cli): 0 solved and verified, 1 the solve failed or the verification failed,
-2 bad input (raised as :class:`sail_nlp.errors.InputError` before anything is written).
+Exit codes (sail_nlp.app.cli): 0 solved and verified, 1 the solve failed or the verification failed,
+2 bad input (raised as :class:`sail_nlp.inputs.errors.InputError` before anything is written).
 """
 
 from __future__ import annotations
@@ -98,7 +98,7 @@ def solution_document(
 
 def cmd_ocp(args: argparse.Namespace) -> int:
     """Run ``sail-nlp ocp`` (``args.problem``, ``args.out``, ``args.no_verify``); exit code."""
-    from sail_nlp import io
+    from sail_nlp.app import io
     from sail_nlp.exact import config_from_mapping, solve_exact
 
     t0 = time.perf_counter()

@@ -1,7 +1,7 @@
 """``sail-nlp validate`` and ``sail-nlp run``: problem files that say what to do (the outer edge).
 
 A problem file (docs/problem-files.md) may carry three tables that
-:func:`sail_nlp.spec.parse_problem` lets through untouched and this module validates:
+:func:`sail_nlp.surface.spec.parse_problem` lets through untouched and this module validates:
 
 - ``[run]``: what ``sail-nlp run`` does: ``mode = "evaluate"`` (the file's guesses as the stage
   controls), ``"solve"`` (minimize the flight time, Eq 22) or ``"family"`` (a one-parameter
@@ -10,10 +10,10 @@ A problem file (docs/problem-files.md) may carry three tables that
 - ``[family]``: ONE parameter, given as a dotted key path into the file
   (``parameter = "control.clock_angle_guess_deg"``), and its ``values`` (a list, or
   ``start``/``stop``/``count``). Each member is the file with that key replaced, validated by
-  :func:`~sail_nlp.spec.parse_problem` like any file.
+  :func:`~sail_nlp.surface.spec.parse_problem` like any file.
 - ``[report]``: title and which figures to draw.
 
-The run writes a report directory through :func:`sail_nlp.io.staged_directory`, so a re-run
+The run writes a report directory through :func:`sail_nlp.app.io.staged_directory`, so a re-run
 never leaves a mix of old and new files. Exit codes: 0 success; 1 a solve or evaluation failed,
 or the independent verification (:mod:`sail_nlp.verify`) failed; 2 bad input (nothing written).
 """
@@ -37,8 +37,8 @@ from typing import Any
 
 import numpy as np
 
-from sail_nlp.errors import InputError
-from sail_nlp.spec import Problem, _Table, parse_problem
+from sail_nlp.inputs.errors import InputError
+from sail_nlp.surface.spec import Problem, _Table, parse_problem
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -251,7 +251,7 @@ def member_problem(
 ) -> Problem:
     """The family member with ``parameter`` (dotted key path) set to ``value``, fully validated.
 
-    ``control.stages`` goes through :meth:`~sail_nlp.spec.Problem.with_stages`, which also
+    ``control.stages`` goes through :meth:`~sail_nlp.surface.spec.Problem.with_stages`, which also
     re-derives the per-stage guesses.
     """
     number: float | int = int(value) if integer else float(value)
@@ -271,14 +271,14 @@ def load_run_file(path: str, *, stages: int | None = None, quick: bool = False) 
 
     Accepts ordinary problem files, exact-dynamics files (an ``[exact]`` table, validated by
     :func:`sail_nlp.exact.config_from_mapping`) and sweep files (a ``[sweep]`` table, validated
-    by ``sail_nlp.sweep.validate_sweep`` when that exists).
+    by ``sail_nlp.app.sweep.validate_sweep`` when that exists).
 
     Raises
     ------
     InputError
         Naming the file and the key path of the first problem found.
     """
-    from sail_nlp import io
+    from sail_nlp.app import io
 
     raw = io.read_toml(path)
     if "exact" in raw:
@@ -356,7 +356,7 @@ def load_run_file(path: str, *, stages: int | None = None, quick: bool = False) 
 def _validate_sweep(raw: Mapping[str, Any], source: str) -> None:
     table = raw.get("sweep")
     try:
-        from sail_nlp import sweep  # written by another engineer; may not exist yet
+        from sail_nlp.app import sweep  # written by another engineer; may not exist yet
     except ImportError:
         sweep = None
     if sweep is not None and hasattr(sweep, "validate_sweep"):
@@ -512,7 +512,7 @@ def describe_input_error(
 
 
 def _error_line(path: str, exc: InputError) -> str:
-    from sail_nlp import io
+    from sail_nlp.app import io
 
     text = raw = None
     if exc.source == path:
@@ -615,10 +615,10 @@ def _raw_with_theta_end(
 def _exists_to(problem: Problem, theta_end: float, nodes: int | None = None) -> bool:
     """Whether the file's controls give a real theta_dot (Eq 9) all the way to theta_end.
 
-    Uses :func:`sail_nlp.solve.evaluate`, which checks theta_dot^2 > 0 between the quadrature
-    nodes too (past the last node, where the limit usually lies), not only at the nodes.
+    Uses :func:`sail_nlp.surface.solve.evaluate`, which checks theta_dot^2 > 0 between the
+    quadrature nodes too (past the last node, where the limit usually lies), not only at the nodes.
     """
-    from sail_nlp import solve
+    from sail_nlp.surface import solve
 
     try:
         trial = parse_problem(_raw_with_theta_end(problem, theta_end, nodes), problem.source)
@@ -632,7 +632,7 @@ def _exists_to(problem: Problem, theta_end: float, nodes: int | None = None) -> 
 
 
 def _failed_evaluation(problem: Problem, why: str) -> Any:
-    from sail_nlp.results import EvaluationResult
+    from sail_nlp.surface.results import EvaluationResult
 
     return EvaluationResult(
         success=False,
@@ -708,8 +708,8 @@ def run_evaluate(
     problem: Problem, run: RunSpec, label: str = "", value: float | None = None
 ) -> MemberOutcome:
     """Evaluate the file's guesses (the stage controls and transitions), truncated if asked."""
-    from sail_nlp.report import evaluation_document
-    from sail_nlp.solve import evaluate
+    from sail_nlp.app.report import evaluation_document
+    from sail_nlp.surface.solve import evaluate
 
     t0 = time.perf_counter()
     file_end = problem.trajectory.theta_end_deg
@@ -747,7 +747,7 @@ def run_evaluate(
     )
     trajectory = None
     if result.success:
-        from sail_nlp.solve import sample_trajectory
+        from sail_nlp.surface.solve import sample_trajectory
 
         trajectory = sample_trajectory(target, design)
         trajectory = {k: v for k, v in trajectory.items() if not k.startswith("_")}
@@ -793,8 +793,8 @@ def run_solve(
     progress: Callable[[int, int, float | None], None] | None = None,
 ) -> MemberOutcome:
     """Minimize the flight time (Eq 22), capturing IPOPT's log in ``ipopt_log``."""
-    from sail_nlp.report import solution_document
-    from sail_nlp.solve import solve
+    from sail_nlp.app.report import solution_document
+    from sail_nlp.surface.solve import solve
 
     t0 = time.perf_counter()
     ipopt_log.parent.mkdir(parents=True, exist_ok=True)
@@ -861,7 +861,7 @@ def trajectory_rows(trajectory: Mapping[str, Any]) -> list[list[Any]]:
 
 def _write_member(outcome: MemberOutcome, folder: Path, rel: str, figures: bool) -> None:
     """solution.json, verification.json/.md, trajectory.csv and the member's figures."""
-    from sail_nlp import io, plots
+    from sail_nlp.app import io, plots
 
     outcome.folder = rel
     files: dict[str, str] = {}
@@ -1104,7 +1104,7 @@ def _figures(
     run_file: RunFile, outcomes: Sequence[MemberOutcome], tmp: Path
 ) -> list[tuple[str, str]]:
     """Draw the report's figures into ``tmp/figures``; returns (caption, relative path)."""
-    from sail_nlp import io, plots
+    from sail_nlp.app import io, plots
 
     made: list[tuple[str, str]] = []
     drawn = [o for o in outcomes if o.trajectory is not None]
@@ -1237,7 +1237,7 @@ def family_document(
     run_file: RunFile, outcomes: Sequence[MemberOutcome], wall: float
 ) -> dict[str, Any]:
     """Content of family.json: one entry per member with its numbers and folder."""
-    from sail_nlp.report import package_versions
+    from sail_nlp.app.report import package_versions
 
     fam = run_file.family
     assert fam is not None
@@ -1375,7 +1375,7 @@ def write_run(
     run_file: RunFile, out: Path, *, quick: bool = False, progress: bool | None = None
 ) -> list[MemberOutcome]:
     """Run ``run_file`` and write its report directory ``out`` (replaced as a whole)."""
-    from sail_nlp import io
+    from sail_nlp.app import io
 
     t0 = time.perf_counter()
     with io.staged_directory(out) as tmp:

@@ -11,8 +11,8 @@ import sys
 from importlib import metadata
 from typing import Any
 
-from sail_nlp.results import EvaluationResult, SolveResult
-from sail_nlp.spec import Problem
+from sail_nlp.surface.results import EvaluationResult, SolveResult
+from sail_nlp.surface.spec import Problem
 
 
 def package_versions() -> dict[str, str]:

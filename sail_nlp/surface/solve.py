@@ -1,4 +1,4 @@
-"""Evaluate and optimize a :class:`~sail_nlp.spec.Problem` (the solve layer).
+"""Evaluate and optimize a :class:`~sail_nlp.surface.spec.Problem` (the solve layer).
 
 - :func:`evaluate` gives the flight time (Eq 12, summed over stages as in Eq 22) for given
   stage controls and transition angles, with a quadrature error estimate (N against 2N nodes).
@@ -8,7 +8,7 @@
   docs/trajectory-schema.md (inertial Cartesian position, velocity and sail normal).
 
 Nothing here reads or writes files, and nothing raises on solver failure: a failed or infeasible
-solve is a :class:`~sail_nlp.results.SolveResult` with ``success=False``.
+solve is a :class:`~sail_nlp.surface.results.SolveResult` with ``success=False``.
 """
 
 from __future__ import annotations
@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from sail_nlp.quadrature import CompositeRule, legendre_rule
-from sail_nlp.results import (
+from sail_nlp.surface.quadrature import CompositeRule, legendre_rule
+from sail_nlp.surface.results import (
     EvaluationResult,
     LocalOptimum,
     SolveResult,
@@ -30,8 +30,8 @@ from sail_nlp.results import (
     StartOutcome,
     explain_status,
 )
-from sail_nlp.spec import Problem
-from sail_nlp.transcription import (
+from sail_nlp.surface.spec import Problem
+from sail_nlp.surface.transcription import (
     DEFAULT_NODES_PER_ELEMENT,
     FlightTimeTranscription,
     Layout,
@@ -49,7 +49,7 @@ def layout_of(problem: Problem, nodes: int | None = None) -> Layout:
     """The NLP structure of a problem (``nodes`` overrides ``[quadrature] nodes_per_stage``).
 
     Stages of more than ``nodes_per_element`` nodes are split into composite Gauss-Legendre
-    elements (:func:`sail_nlp.quadrature.stage_rule`); the file's ``[quadrature]
+    elements (:func:`sail_nlp.surface.quadrature.stage_rule`); the file's ``[quadrature]
     nodes_per_element`` is used when the spec provides it, else the transcription's default.
     """
     per_element = getattr(problem.quadrature, "nodes_per_element", DEFAULT_NODES_PER_ELEMENT)

@@ -3,7 +3,7 @@
 Every function here is element-wise and pure: it takes CasADi expressions (SX columns of
 Gauss-Legendre nodes, usually) or floats and returns expressions, with no I/O and no state. The
 quadrature that turns these integrands into stage quantities lives in
-:mod:`sail_nlp.transcription`.
+:mod:`sail_nlp.surface.transcription`.
 
 Notation (paper and NOTES): ``alpha`` cone angle (constant), ``n_r = cos(alpha)``;
 ``n_theta(theta)``, ``n_phi(theta)`` the polar and azimuthal components of the sail normal

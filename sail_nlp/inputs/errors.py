@@ -2,7 +2,7 @@
 
 Bad input (a problem file or trajectory file that cannot be used) is reported as one line naming
 the file and the key, and the CLI exits with code 2. Solver failure is *not* an exception: it is a
-result with ``success=False`` (see :mod:`sail_nlp.results`).
+result with ``success=False`` (see :mod:`sail_nlp.surface.results`).
 """
 
 from __future__ import annotations

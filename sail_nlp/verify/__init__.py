@@ -37,7 +37,7 @@ from scipy.interpolate import BSpline, CubicHermiteSpline, CubicSpline, make_int
 from scipy.optimize import brentq
 
 from sail_nlp.constants import MU_SUN
-from sail_nlp.errors import InputError
+from sail_nlp.inputs.errors import InputError
 
 SCHEMA = "sail_nlp.trajectory/1"
 REPORT_SCHEMA = "sail_nlp.verification/1"
@@ -308,7 +308,7 @@ def parse_trajectory(data: Mapping, source: str) -> Trajectory:
     ----------
     data
         The trajectory object, or a ``solution.json``-like object holding it under
-        ``"trajectory"`` (as read by :func:`sail_nlp.io.read_json`).
+        ``"trajectory"`` (as read by :func:`sail_nlp.app.io.read_json`).
     source
         Where ``data`` came from, for error messages.
 

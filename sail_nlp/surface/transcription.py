@@ -4,7 +4,7 @@ Each stage ``i`` spans ``[theta_i, theta_{i+1}]``; its N Gauss-Legendre nodes mo
 transition angles, which are decision variables. On the nodes:
 
 - the inner integrals ``C, S`` (Eqs 7, 9, 12) and ``A`` (Eq 6) are cumulative integrals
-  ``(h/2) Q f`` with the spectral matrix ``Q`` of :mod:`sail_nlp.quadrature`, restarting at
+  ``(h/2) Q f`` with the spectral matrix ``Q`` of :mod:`sail_nlp.surface.quadrature`, restarting at
   every stage start (Eq 22, NOTES); a stage of more than ``nodes_per_element`` nodes is split
   into composite elements (element-local ``Q`` plus a running sum of element integrals), so
   the graph grows like N p rather than N^2 (:func:`cumulative_integral`);
@@ -34,9 +34,9 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from sail_nlp import model
-from sail_nlp.quadrature import CompositeRule, stage_rule
-from sail_nlp.surfaces import Surface
+from sail_nlp.surface import model
+from sail_nlp.surface.quadrature import CompositeRule, stage_rule
+from sail_nlp.surface.surfaces import Surface
 
 #: Index of each entry of the NLP parameter vector.
 P_BETA, P_MU, P_THETA_START, P_THETA_END = range(4)

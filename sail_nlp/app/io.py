@@ -22,7 +22,7 @@ try:  # Python >= 3.11
 except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as tomllib  # type: ignore[no-redef]
 
-from sail_nlp.errors import InputError
+from sail_nlp.inputs.errors import InputError
 
 
 def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
@@ -120,10 +120,10 @@ def write_csv(path: str | os.PathLike[str], header: list[str], rows: list[list[A
 
 
 def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = 150) -> Path:
-    """Save a figure made by :mod:`sail_nlp.plots` to ``path``.
+    """Save a figure made by :mod:`sail_nlp.app.plots` to ``path``.
 
-    :mod:`sail_nlp.plots` builds ``matplotlib.figure.Figure`` objects without pyplot (Agg canvas),
-    so nothing needs closing and no screen is needed; this module never imports matplotlib.
+    :mod:`sail_nlp.app.plots` builds ``matplotlib.figure.Figure`` objects without pyplot (Agg
+    canvas), so nothing needs closing and no screen is needed; this module never imports matplotlib.
     """
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
