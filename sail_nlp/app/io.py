@@ -1,4 +1,7 @@
-"""All file reading and writing of sail_nlp (the one module that touches the file system).
+"""All file writing of sail_nlp (the one module that writes to the file system).
+
+Reading is :mod:`sail_nlp.inputs.files` (re-exported here: ``read_toml``, ``read_json``,
+``read_text``).
 
 Problem files are TOML; results are JSON, CSV, Markdown and PNG. Result directories are written
 to a temporary sibling directory and moved into place, so a run never leaves a mix of old and new
@@ -17,40 +20,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-try:  # Python >= 3.11
-    import tomllib
-except ModuleNotFoundError:  # pragma: no cover - Python 3.10
-    import tomli as tomllib  # type: ignore[no-redef]
-
-from sail_nlp.inputs.errors import InputError
-
-
-def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Read a TOML file; a missing or malformed file is an :class:`InputError`."""
-    p = Path(path)
-    try:
-        with p.open("rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise InputError(str(p), "", "file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(str(p), "", f"not valid TOML ({exc})") from None
-    except OSError as exc:
-        raise InputError(str(p), "", f"cannot be read ({exc.strerror})") from None
-
-
-def read_json(path: str | os.PathLike[str]) -> Any:
-    """Read a JSON file; a missing or malformed file is an :class:`InputError`."""
-    p = Path(path)
-    try:
-        with p.open("r", encoding="utf-8") as fh:
-            return json.load(fh)
-    except FileNotFoundError:
-        raise InputError(str(p), "", "file not found") from None
-    except json.JSONDecodeError as exc:
-        raise InputError(str(p), "", f"not valid JSON ({exc})") from None
-    except OSError as exc:
-        raise InputError(str(p), "", f"cannot be read ({exc.strerror})") from None
+# the readers live in inputs/ (the lowest layer); re-exported for the commands that write too
+from sail_nlp.inputs.files import read_json as read_json
+from sail_nlp.inputs.files import read_text as read_text
+from sail_nlp.inputs.files import read_toml as read_toml
 
 
 def _json_default(obj: Any) -> Any:
@@ -241,17 +214,6 @@ def drop_torn_csv_tail(path: str | os.PathLike[str]) -> int:
 
 
 # --- plain reads (line numbers of problem-file keys, figures embedded in HTML reports) ----------
-
-
-def read_text(path: str | os.PathLike[str]) -> str:
-    """Read a UTF-8 text file; a missing or unreadable file is an :class:`InputError`."""
-    p = Path(path)
-    try:
-        return p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(str(p), "", "file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(str(p), "", f"cannot be read ({exc})") from None
 
 
 def read_bytes(path: str | os.PathLike[str]) -> bytes:
