@@ -21,6 +21,7 @@ from typing import Any
 
 from sail_nlp.constants import MU_SUN
 from sail_nlp.inputs.errors import InputError
+from sail_nlp.inputs.fields import Table
 from sail_nlp.surface.surfaces import Cylinder, DisplacedSphere, ExpressionSurface, Surface
 
 CONTROL_LAWS = ("periodic", "constant_clock", "free")
@@ -39,132 +40,7 @@ DEFAULT_IPOPT_OPTIONS: dict[str, Any] = {
 }
 
 
-class _Table:
-    """Typed, key-checked access to one table of the problem file."""
-
-    def __init__(self, raw: Any, path: str, source: str, *, required: bool = False) -> None:
-        if raw is None:
-            if required:
-                raise InputError(source, path, "missing table")
-            raw = {}
-        if not isinstance(raw, Mapping):
-            raise InputError(source, path, f"must be a table, got {type(raw).__name__}")
-        self.raw = raw
-        self.path = path
-        self.source = source
-        self.used: set[str] = set()
-
-    def key(self, name: str) -> str:
-        return f"{self.path}.{name}" if self.path else name
-
-    def error(self, name: str, message: str) -> InputError:
-        return InputError(self.source, self.key(name), message)
-
-    def missing(self, name: str, what: str) -> InputError:
-        """A required key is absent: blame a likely misspelling of it if there is one."""
-        typo = difflib.get_close_matches(name, [k for k in self.raw if k != name], n=1, cutoff=0.75)
-        if typo:
-            return self.error(typo[0], f"unknown key (did you mean {name!r}?)")
-        return self.error(name, f"missing ({what} is required)")
-
-    def has(self, name: str) -> bool:
-        return name in self.raw
-
-    def get(self, name: str, default: Any = None) -> Any:
-        self.used.add(name)
-        return self.raw.get(name, default)
-
-    def number(
-        self,
-        name: str,
-        default: float | None = None,
-        *,
-        gt: float | None = None,
-        ge: float | None = None,
-        lt: float | None = None,
-        le: float | None = None,
-    ) -> float:
-        self.used.add(name)
-        if name not in self.raw:
-            if default is None:
-                raise self.missing(name, "a number")
-            return float(default)
-        return self._check_number(name, self.raw[name], gt=gt, ge=ge, lt=lt, le=le)
-
-    def _check_number(self, name: str, value: Any, **limits: float | None) -> float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(name, f"must be a number, got {value!r}")
-        v = float(value)
-        if not math.isfinite(v):
-            raise self.error(name, f"must be finite, got {value!r}")
-        gt, ge, lt, le = limits.get("gt"), limits.get("ge"), limits.get("lt"), limits.get("le")
-        if gt is not None and not v > gt:
-            raise self.error(name, f"must be > {gt:g}, got {value!r}")
-        if ge is not None and not v >= ge:
-            raise self.error(name, f"must be >= {ge:g}, got {value!r}")
-        if lt is not None and not v < lt:
-            raise self.error(name, f"must be < {lt:g}, got {value!r}")
-        if le is not None and not v <= le:
-            raise self.error(name, f"must be <= {le:g}, got {value!r}")
-        return v
-
-    def numbers(self, name: str, default: tuple[float, ...] | None = None) -> tuple[float, ...]:
-        """A number or a list of numbers."""
-        self.used.add(name)
-        if name not in self.raw:
-            if default is None:
-                raise self.missing(name, "a number or a list of numbers")
-            return default
-        value = self.raw[name]
-        items = value if isinstance(value, list) else [value]
-        out = []
-        for i, item in enumerate(items):
-            if isinstance(item, bool) or not isinstance(item, (int, float)):
-                raise self.error(name, f"item {i} must be a number, got {item!r}")
-            if not math.isfinite(float(item)):
-                raise self.error(name, f"item {i} must be finite, got {item!r}")
-            out.append(float(item))
-        return tuple(out)
-
-    def integer(self, name: str, default: int, *, ge: int | None = None) -> int:
-        self.used.add(name)
-        value = self.raw.get(name, default)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.error(name, f"must be an integer, got {value!r}")
-        if ge is not None and value < ge:
-            raise self.error(name, f"must be >= {ge}, got {value!r}")
-        return int(value)
-
-    def boolean(self, name: str, default: bool) -> bool:
-        self.used.add(name)
-        value = self.raw.get(name, default)
-        if not isinstance(value, bool):
-            raise self.error(name, f"must be true or false, got {value!r}")
-        return value
-
-    def string(self, name: str, default: str | None = None, choices: tuple[str, ...] = ()) -> str:
-        self.used.add(name)
-        if name not in self.raw:
-            if default is None:
-                raise self.missing(name, "a string")
-            return default
-        value = self.raw[name]
-        if not isinstance(value, str):
-            raise self.error(name, f"must be a string, got {value!r}")
-        if choices and value not in choices:
-            hint = difflib.get_close_matches(value, choices, n=1)
-            extra = f" (did you mean {hint[0]!r}?)" if hint else ""
-            raise self.error(name, f"must be one of {', '.join(choices)}; got {value!r}{extra}")
-        return value
-
-    def done(self, allowed_extra: tuple[str, ...] = ()) -> None:
-        """Reject keys that were never read (unknown keys), suggesting a likely typo."""
-        known = self.used | set(allowed_extra)
-        for name in self.raw:
-            if name not in known:
-                hint = difflib.get_close_matches(name, sorted(known), n=1, cutoff=0.6)
-                extra = f" (did you mean {hint[0]!r}?)" if hint else ""
-                raise self.error(name, f"unknown key{extra}")
+_Table = Table  # the problem file's tables are read like every input's
 
 
 # --- The specification dataclasses ----------------------------------------------------------
