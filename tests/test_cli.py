@@ -162,3 +162,56 @@ def test_console_script_has_no_traceback_on_bad_input(tmp_path: Path) -> None:
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert proc.stderr.count("\n") == 1
+
+
+#: The extra arguments each file-reading command needs ("{out}" becomes an output directory).
+TYPO_COMMANDS = {
+    "solve": ["--out", "{out}"],
+    "evaluate": ["--k", "1.5"],
+    "run": ["--out", "{out}"],
+    "validate": [],
+}
+
+
+def _typo_line(path: Path, typo: str) -> int:
+    return next(
+        n for n, line in enumerate(path.read_text().splitlines(), 1) if line.startswith(typo)
+    )
+
+
+@pytest.mark.parametrize("command", sorted(TYPO_COMMANDS))
+def test_the_same_typo_gives_the_same_line_from_every_command(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    command: str,
+) -> None:
+    text = PROBE_FILE.read_text()
+    assert "beta = 0.15" in text
+    path = _write(tmp_path, text.replace("beta = 0.15", "betta = 0.15", 1))
+    monkeypatch.chdir(tmp_path)  # a default output directory (runs/...) would appear here
+    args = [a.replace("{out}", str(tmp_path / "out")) for a in TYPO_COMMANDS[command]]
+    assert main([command, str(path), *args]) == 2
+    captured = capsys.readouterr()
+    # one format for every command (sail_nlp.inputs.locate.error_line): file:line: key: message
+    line = _typo_line(path, "betta")
+    assert captured.err == f"error: {path}:{line}: sail.betta: unknown key (did you mean 'beta'?)\n"
+    assert captured.out == ""
+    assert [p.name for p in tmp_path.iterdir()] == [path.name]
+
+
+def test_sweep_reports_a_typo_like_validate(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    text = (PROBE_FILE.parent / "sweep_beta_stages.toml").read_text()
+    assert "\nbeta = " in text
+    path = _write(tmp_path, text.replace("\nbeta = ", "\nbetta = ", 1))
+    monkeypatch.chdir(tmp_path)
+    errors = []
+    for command in ("sweep", "validate"):
+        assert main([command, str(path)]) == 2
+        errors.append(capsys.readouterr().err)
+    line = _typo_line(path, "betta")
+    assert errors[0] == errors[1]
+    assert errors[0] == f"error: {path}:{line}: sail.betta: unknown key (did you mean 'beta'?)\n"
+    assert [p.name for p in tmp_path.iterdir()] == [path.name]

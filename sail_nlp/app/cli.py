@@ -14,8 +14,13 @@ from pathlib import Path
 from typing import Any
 
 from sail_nlp.inputs.errors import InputError
+from sail_nlp.inputs.locate import error_line
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+#: Commands whose bad input is located in their problem file (``file:line: key: message`` with
+#: "did you mean"), so the same typo gives the same line whichever of them read it.
+LOCATED_COMMANDS = ("solve", "evaluate", "run", "validate", "sweep")
 
 
 def _floats(text: str, option: str) -> list[float]:
@@ -250,7 +255,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        if args.command in LOCATED_COMMANDS:
+            print(f"error: {error_line(str(args.problem), exc)}", file=sys.stderr)
+        else:
+            print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
 
 
