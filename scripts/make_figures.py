@@ -19,7 +19,9 @@ import time
 from pathlib import Path
 
 from sail_nlp.app import io, plots
-from sail_nlp.app.run import MemberOutcome, legend_label, load_run_file, write_run
+from sail_nlp.app.outcome import MemberOutcome, legend_label
+from sail_nlp.app.run import write_run
+from sail_nlp.app.runfile import load_run_file
 
 ROOT = Path(__file__).resolve().parents[1]
 

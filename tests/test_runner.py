@@ -12,13 +12,9 @@ import pytest
 
 from sail_nlp.app import plots
 from sail_nlp.app.cli import main
-from sail_nlp.app.run import (
-    CSV_HEADER,
-    ProgressLine,
-    key_line_numbers,
-    legend_label,
-    line_of_key,
-)
+from sail_nlp.app.outcome import CSV_HEADER, legend_label
+from sail_nlp.app.progress import ProgressLine
+from sail_nlp.inputs.locate import key_line_numbers, line_of_key
 
 ROOT = Path(__file__).resolve().parents[1]
 FIG3 = ROOT / "problems" / "fig3_constant_clock.toml"
