@@ -1,0 +1,49 @@
+"""``sail-nlp sweep``: validate the file's sweep, run it, write the report, print a summary."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from sail_nlp.app.sweep.backends import import_dask
+from sail_nlp.app.sweep.definition import validate_sweep
+from sail_nlp.app.sweep.execute import run_sweep
+from sail_nlp.app.sweep.report import write_report
+from sail_nlp.app.sweep.rows import RESULTS_FILE
+
+EXIT_OK, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 2, 130
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``sail-nlp sweep FILE [--workers N] [--scheduler ADDRESS] [--out DIR] [--resume]``.
+
+    Returns 0 when every point ran (points that did not converge are rows with their status),
+    2 for bad input (raised as :class:`InputError` to the CLI), 130 if interrupted.
+    """
+    from sail_nlp.app.io import read_toml
+
+    definition = validate_sweep(read_toml(args.problem), args.problem)
+    out = Path(args.out) if args.out else Path("runs") / f"{definition.name}-sweep"
+    if args.scheduler is not None:
+        import_dask()
+    print(
+        f"sweep {definition.name}: {len(definition.points)} points, "
+        f"{definition.structures} structures -> {out}",
+        flush=True,
+    )
+    summary = run_sweep(
+        definition,
+        out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        resume=args.resume,
+        echo=lambda line: print(line, flush=True),
+    )
+    report = write_report(definition, summary, out)
+    print(
+        f"{'interrupted' if summary.interrupted else 'done'}: ran {summary.ran}, skipped "
+        f"{summary.skipped}, failed {summary.failed} ({summary.exceptions} exceptions); "
+        f"{summary.solves_per_second:.2f} solves/s; {summary.builds} structure builds; "
+        f"wrote {out / RESULTS_FILE} and {report}"
+    )
+    return EXIT_INTERRUPTED if summary.interrupted else EXIT_OK
