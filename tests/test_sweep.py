@@ -236,6 +236,43 @@ def test_cli_bad_input_exits_2_and_writes_nothing(
     assert not out.exists()
 
 
+@pytest.mark.parametrize(
+    ("sweep", "problem_typo", "typo_line_start", "hint"),
+    [
+        ({"grid": {"sail.beta": [0.1]}, "workrs": 2}, False, '"workrs"', None),
+        ({"grid": {"sail.betta": [0.1]}}, False, '"sail.betta"', "(did you mean 'beta'?)"),
+        ({"grdi": {"sail.beta": [0.1]}}, False, "[sweep.grdi]", "(did you mean 'grid'?)"),
+        ({"grid": {"sail.beta": [0.1]}}, True, '"betta"', "(did you mean 'beta'?)"),
+    ],
+)
+def test_sweep_reports_a_typo_like_validate(
+    probe_raw: dict,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    sweep: dict,
+    problem_typo: bool,
+    typo_line_start: str,
+    hint: str | None,
+) -> None:
+    # `sail-nlp sweep` and `sail-nlp validate` print the same one line for the same typo, with
+    # the typo's line number (and a "did you mean" where a key is close to the misspelt one)
+    raw = small(probe_raw, sweep)
+    if problem_typo:
+        raw["sail"]["betta"] = raw["sail"].pop("beta")
+    path = write_toml(tmp_path / "typo.toml", raw)
+    lines = path.read_text().splitlines()
+    line = 1 + next(i for i, text in enumerate(lines) if text.startswith(typo_line_start))
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out)]) == 2
+    swept = capsys.readouterr().err
+    assert main(["validate", str(path)]) == 2
+    assert swept == capsys.readouterr().err
+    assert swept.startswith(f"error: {path}:{line}: ") and swept.count("\n") == 1, swept
+    if hint is not None:
+        assert hint in swept
+    assert not out.exists()
+
+
 # --- running -----------------------------------------------------------------------------------
 
 

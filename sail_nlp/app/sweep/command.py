@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from sail_nlp.app.sweep.backends import import_dask
@@ -10,6 +11,8 @@ from sail_nlp.app.sweep.definition import validate_sweep
 from sail_nlp.app.sweep.execute import run_sweep
 from sail_nlp.app.sweep.report import write_report
 from sail_nlp.app.sweep.rows import RESULTS_FILE
+from sail_nlp.inputs.errors import InputError
+from sail_nlp.inputs.locate import error_line
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 2, 130
 
@@ -18,11 +21,21 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     """``sail-nlp sweep FILE [--workers N] [--scheduler ADDRESS] [--out DIR] [--resume]``.
 
     Returns 0 when every point ran (points that did not converge are rows with their status),
-    2 for bad input (raised as :class:`InputError` to the CLI), 130 if interrupted.
+    2 for bad input (one line on stderr, the same :func:`~sail_nlp.inputs.locate.error_line`
+    as ``sail-nlp validate``: file, line, key path, "did you mean"), 130 if interrupted.
     """
+    path = str(args.problem)
+    try:
+        return _sweep(args, path)
+    except InputError as exc:
+        print(f"error: {error_line(path, exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+def _sweep(args: argparse.Namespace, path: str) -> int:
     from sail_nlp.app.io import read_toml
 
-    definition = validate_sweep(read_toml(args.problem), args.problem)
+    definition = validate_sweep(read_toml(path), path)
     out = Path(args.out) if args.out else Path("runs") / f"{definition.name}-sweep"
     if args.scheduler is not None:
         import_dask()
