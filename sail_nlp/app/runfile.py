@@ -341,15 +341,9 @@ def _family_members(
 
 
 def _validate_sweep(raw: Mapping[str, Any], source: str) -> None:
-    table = raw.get("sweep")
-    try:
-        from sail_nlp.app import sweep  # written by another engineer; may not exist yet
-    except ImportError:
-        sweep = None
-    if sweep is not None and hasattr(sweep, "validate_sweep"):
-        sweep.validate_sweep(raw, source)
-    elif not isinstance(table, Mapping):
-        raise InputError(source, "sweep", f"must be a table, got {type(table).__name__}")
+    from sail_nlp.app.sweep import validate_sweep
+
+    validate_sweep(raw, source)
 
 
 __all__ = [
