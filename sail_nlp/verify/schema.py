@@ -1,0 +1,314 @@
+"""The trajectory file schema ``sail_nlp.trajectory/1`` (docs/trajectory-schema.md).
+
+:func:`parse_trajectory` validates a trajectory object and returns a :class:`Trajectory`; every
+problem is an :class:`~sail_nlp.inputs.errors.InputError` naming the key path.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from sail_nlp.inputs.errors import InputError
+from sail_nlp.verify.dynamics import FloatArray, polar_angle
+from sail_nlp.verify.laws import ControlLaw, LawStage, Surface
+
+SCHEMA = "sail_nlp.trajectory/1"
+#: Tolerance on the norm of a sail normal (schema: "norm 1 to 1e-9").
+NORMAL_TOL = 1e-9
+#: Tolerance on the optional ``theta`` samples against ``position`` (radians).
+THETA_TOL = 1e-8
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """A trajectory in the ``sail_nlp.trajectory/1`` schema (inertial Cartesian, AU and days).
+
+    Attributes
+    ----------
+    time : (M,) days, non-decreasing; repeated only at a stage transition.
+    position, velocity, sail_normal : (M, 3) AU, AU/day, unit vectors.
+    stage : (M,) int, non-decreasing from 0 in steps of 1.
+    mu : AU^3/day^2.  beta : lightness number.
+    theta : (M,) polar angle or None.  source : producer or None.
+    control_law, surface, theta_end : optional (radians for angles).
+    origin : where the trajectory was read from (for messages).
+    """
+
+    time: FloatArray
+    position: FloatArray
+    velocity: FloatArray
+    sail_normal: FloatArray
+    stage: np.ndarray
+    mu: float
+    beta: float
+    theta: FloatArray | None = None
+    source: str | None = None
+    control_law: ControlLaw | None = None
+    surface: Surface | None = None
+    theta_end: float | None = None
+    origin: str = ""
+
+    @property
+    def n_stages(self) -> int:
+        """Number of stages."""
+        return int(self.stage[-1]) + 1
+
+    def stage_slices(self) -> list[slice]:
+        """Index range of every stage, in order."""
+        starts = np.flatnonzero(np.diff(self.stage)) + 1
+        bounds = [0, *starts.tolist(), len(self.time)]
+        return [slice(bounds[i], bounds[i + 1]) for i in range(len(bounds) - 1)]
+
+
+def _require(obj: Mapping, names: tuple[str, ...], source: str, key: str) -> None:
+    """Raise an InputError naming ``key.<name>`` for the first of ``names`` missing in ``obj``."""
+    for name in names:
+        if name not in obj:
+            raise InputError(source, f"{key}.{name}" if key else name, "missing")
+
+
+def _number(value: Any, source: str, key: str, positive: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(source, key, f"must be a number, got {type(value).__name__}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise InputError(source, key, "must be finite")
+    if positive and x <= 0:
+        raise InputError(source, key, f"must be > 0, got {x:g}")
+    return x
+
+
+def _array(value: Any, source: str, key: str, shape: tuple[int | None, ...]) -> FloatArray:
+    if isinstance(value, (str, bytes, Mapping)) or value is None:
+        raise InputError(source, key, "must be an array of numbers")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(
+            source, key, "must be an array of numbers (ragged or non-numeric)"
+        ) from None
+    if arr.ndim != len(shape) or any(
+        n is not None and n != m for n, m in zip(shape, arr.shape, strict=True)
+    ):
+        want = "x".join("M" if n is None else str(n) for n in shape)
+        raise InputError(
+            source, key, f"must have shape {want}, got {'x'.join(map(str, arr.shape))}"
+        )
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(arr.reshape(len(arr), -1)), axis=1))[0])
+        raise InputError(source, key, f"contains NaN or infinity (first at sample {bad})")
+    return arr
+
+
+def _parse_control_law(law: Any, source: str, key: str) -> ControlLaw:
+    if not isinstance(law, Mapping):
+        raise InputError(source, key, "must be an object")
+    kind = law.get("type")
+    if kind not in ("periodic", "constant_clock", "tabulated"):
+        raise InputError(
+            source, f"{key}.type", f"must be periodic, constant_clock or tabulated, got {kind!r}"
+        )
+    if "cone_angle_deg" not in law:
+        raise InputError(source, f"{key}.cone_angle_deg", "missing")
+    cone = math.radians(_number(law["cone_angle_deg"], source, f"{key}.cone_angle_deg"))
+    raw = law.get("stages")
+    if not isinstance(raw, Sequence) or isinstance(raw, (str, bytes)) or not raw:
+        raise InputError(source, f"{key}.stages", "must be a non-empty array of objects")
+    stages = []
+    for i, st in enumerate(raw):
+        sk = f"{key}.stages[{i}]"
+        if not isinstance(st, Mapping):
+            raise InputError(source, sk, "must be an object")
+        _require(st, ("theta_start_deg", "theta_end_deg"), source, sk)
+        t0 = math.radians(_number(st["theta_start_deg"], source, f"{sk}.theta_start_deg"))
+        t1 = math.radians(_number(st["theta_end_deg"], source, f"{sk}.theta_end_deg"))
+        if t1 == t0:
+            raise InputError(source, f"{sk}.theta_end_deg", "must differ from theta_start_deg")
+        if kind == "periodic":
+            _require(st, ("k",), source, sk)
+            stages.append(LawStage(t0, t1, k=_number(st["k"], source, f"{sk}.k")))
+        elif kind == "constant_clock":
+            _require(st, ("clock_angle_deg",), source, sk)
+            delta = _number(st["clock_angle_deg"], source, f"{sk}.clock_angle_deg")
+            stages.append(LawStage(t0, t1, clock_angle=math.radians(delta)))
+        else:
+            _require(st, ("theta_deg", "n_theta"), source, sk)
+            th = _array(st["theta_deg"], source, f"{sk}.theta_deg", (None,))
+            nt = _array(st["n_theta"], source, f"{sk}.n_theta", (None,))
+            if len(th) < 2 or len(th) != len(nt):
+                raise InputError(source, f"{sk}.n_theta", "needs >= 2 values, as many as theta_deg")
+            if np.any(np.diff(th) <= 0):
+                raise InputError(source, f"{sk}.theta_deg", "must be strictly increasing")
+            if np.any(np.abs(nt) > abs(math.sin(cone)) + NORMAL_TOL):
+                raise InputError(source, f"{sk}.n_theta", "|n_theta| exceeds |sin(cone angle)|")
+            stages.append(LawStage(t0, t1, theta_table=np.radians(th), n_theta_table=nt))
+    return ControlLaw(kind, cone, tuple(stages))
+
+
+def _parse_surface(surf: Any, source: str, key: str) -> Surface:
+    if not isinstance(surf, Mapping):
+        raise InputError(source, key, "must be an object")
+    kind = surf.get("type")
+    if kind == "sphere":
+        _require(surf, ("a", "R"), source, key)
+        root = surf.get("root", "upper")
+        if root not in ("upper", "lower"):
+            raise InputError(source, f"{key}.root", f"must be upper or lower, got {root!r}")
+        return Surface(
+            "sphere",
+            a=_number(surf["a"], source, f"{key}.a"),
+            radius=_number(surf["R"], source, f"{key}.R", positive=True),
+            upper=root == "upper",
+        )
+    if kind == "cylinder":
+        _require(surf, ("rho",), source, key)
+        return Surface("cylinder", rho=_number(surf["rho"], source, f"{key}.rho", positive=True))
+    if kind == "tabulated":
+        _require(surf, ("theta", "r"), source, key)
+        th = _array(surf["theta"], source, f"{key}.theta", (None,))
+        r = _array(surf["r"], source, f"{key}.r", (None,))
+        if len(th) < 4 or len(th) != len(r):
+            raise InputError(source, f"{key}.r", "needs >= 4 values, as many as theta")
+        if np.any(np.diff(th) <= 0):
+            raise InputError(source, f"{key}.theta", "must be strictly increasing")
+        if np.any(r <= 0):
+            raise InputError(source, f"{key}.r", "must be > 0")
+        return Surface("tabulated", spline=CubicSpline(th, r))
+    raise InputError(source, f"{key}.type", f"must be sphere, cylinder or tabulated, got {kind!r}")
+
+
+def parse_trajectory(data: Mapping, source: str) -> Trajectory:
+    """Validate a trajectory object (schema ``sail_nlp.trajectory/1``) and return it.
+
+    Parameters
+    ----------
+    data
+        The trajectory object, or a ``solution.json``-like object holding it under
+        ``"trajectory"`` (as read by :func:`sail_nlp.app.io.read_json`).
+    source
+        Where ``data`` came from, for error messages.
+
+    Raises
+    ------
+    InputError
+        Naming the offending field: unknown schema, missing or misshapen arrays, unequal lengths,
+        NaN/inf, non-unit sail normals (tolerance 1e-9), time not increasing within a stage,
+        stage indices not 0, 1, 2, ... in order, inconsistent ``theta``, bad ``control_law``,
+        ``surface`` or ``theta_end``.
+    """
+    prefix = ""
+    if isinstance(data, Mapping) and "trajectory" in data:
+        data, prefix = data["trajectory"], "trajectory."
+    if not isinstance(data, Mapping):
+        raise InputError(source, prefix.rstrip("."), "must be a JSON object")
+
+    def key(name: str) -> str:
+        return prefix + name
+
+    if "schema" not in data:
+        raise InputError(source, key("schema"), f"missing (expected {SCHEMA!r})")
+    if data["schema"] != SCHEMA:
+        raise InputError(source, key("schema"), f"unknown {data['schema']!r}, expected {SCHEMA!r}")
+    _require(
+        data,
+        ("mu", "beta", "time", "position", "velocity", "sail_normal"),
+        source,
+        prefix.rstrip("."),
+    )
+    mu = _number(data["mu"], source, key("mu"), positive=True)
+    beta = _number(data["beta"], source, key("beta"), positive=True)
+    time = _array(data["time"], source, key("time"), (None,))
+    m = len(time)
+    if m < 2:
+        raise InputError(source, key("time"), f"needs at least 2 samples, got {m}")
+    arrays = {}
+    for name in ("position", "velocity", "sail_normal"):
+        arr = _array(data[name], source, key(name), (None, 3))
+        if len(arr) != m:
+            raise InputError(source, key(name), f"has {len(arr)} samples, time has {m}")
+        arrays[name] = arr
+    norm_err = np.abs(np.linalg.norm(arrays["sail_normal"], axis=1) - 1.0)
+    if np.any(norm_err > NORMAL_TOL):
+        i = int(np.argmax(norm_err))
+        raise InputError(
+            source,
+            key("sail_normal"),
+            f"not a unit vector at sample {i} (|n| - 1 = {norm_err[i]:.3g})",
+        )
+    if np.any(np.linalg.norm(arrays["position"], axis=1) == 0):
+        raise InputError(source, key("position"), "a sample is at the Sun (r = 0)")
+
+    if "stage" in data:
+        stage_f = _array(data["stage"], source, key("stage"), (None,))
+        if len(stage_f) != m:
+            raise InputError(source, key("stage"), f"has {len(stage_f)} samples, time has {m}")
+        if np.any(stage_f != np.round(stage_f)):
+            raise InputError(source, key("stage"), "must be integers")
+        stage = stage_f.astype(int)
+        steps = np.diff(stage)
+        if stage[0] != 0 or np.any((steps != 0) & (steps != 1)):
+            raise InputError(source, key("stage"), "must start at 0 and increase in steps of 1")
+    else:
+        stage = np.zeros(m, dtype=int)
+    dt = np.diff(time)
+    same_stage = np.diff(stage) == 0
+    if np.any(dt < 0):
+        raise InputError(
+            source, key("time"), f"decreases at sample {int(np.flatnonzero(dt < 0)[0]) + 1}"
+        )
+    if np.any((dt == 0) & same_stage):
+        i = int(np.flatnonzero((dt == 0) & same_stage)[0]) + 1
+        raise InputError(source, key("time"), f"repeats at sample {i} inside a stage")
+    counts = np.bincount(stage)
+    if np.any(counts < 2):
+        raise InputError(source, key("stage"), f"stage {int(np.argmin(counts))} has < 2 samples")
+
+    theta = None
+    if "theta" in data:
+        theta = _array(data["theta"], source, key("theta"), (None,))
+        if len(theta) != m:
+            raise InputError(source, key("theta"), f"has {len(theta)} samples, time has {m}")
+        err = np.abs(theta - polar_angle(arrays["position"]))
+        if np.any(err > THETA_TOL):
+            raise InputError(
+                source, key("theta"), f"disagrees with position at sample {int(np.argmax(err))}"
+            )
+    src = data.get("source")
+    if src is not None and not isinstance(src, str):
+        raise InputError(source, key("source"), "must be a string")
+    law = (
+        _parse_control_law(data["control_law"], source, key("control_law"))
+        if data.get("control_law") is not None
+        else None
+    )
+    surface = (
+        _parse_surface(data["surface"], source, key("surface"))
+        if data.get("surface") is not None
+        else None
+    )
+    theta_end = (
+        _number(data["theta_end"], source, key("theta_end"))
+        if data.get("theta_end") is not None
+        else None
+    )
+    return Trajectory(
+        time=time,
+        position=arrays["position"],
+        velocity=arrays["velocity"],
+        sail_normal=arrays["sail_normal"],
+        stage=stage,
+        mu=mu,
+        beta=beta,
+        theta=theta,
+        source=src,
+        control_law=law,
+        surface=surface,
+        theta_end=theta_end,
+        origin=source,
+    )
