@@ -35,6 +35,32 @@ def _trajectory_dict(
     return out
 
 
+def _meridian_fields(
+    cone_angle_deg: float,
+    theta_start_deg: float,
+    theta_end: float,
+    grid: FloatArray,
+    r_grid: FloatArray,
+) -> dict[str, Any]:
+    """The optional fields of a one-stage meridian-plane arc: a ``constant_clock`` law (clock 0),
+    the surface ``r(theta)`` tabulated on ``grid`` (radians) and ``theta_end`` (radians)."""
+    return {
+        "control_law": {
+            "type": "constant_clock",
+            "cone_angle_deg": cone_angle_deg,
+            "stages": [
+                {
+                    "theta_start_deg": theta_start_deg,
+                    "theta_end_deg": math.degrees(theta_end),
+                    "clock_angle_deg": 0.0,
+                }
+            ],
+        },
+        "surface": {"type": "tabulated", "theta": grid.tolist(), "r": r_grid.tolist()},
+        "theta_end": float(theta_end),
+    }
+
+
 def solve_kepler(mean_anomaly: FloatArray, e: float) -> FloatArray:
     """Eccentric anomaly E of Kepler's equation ``M = E - e sin E`` (Newton, machine precision)."""
     m = np.asarray(mean_anomaly, dtype=float)
@@ -102,25 +128,8 @@ def sun_facing_kepler_trajectory(
             raise ValueError("the meridian arc must stay inside 0 < theta < 180 deg")
         p_semi = a * (1.0 - e * e)
         grid = np.linspace(max(theta[0] - 0.1, 1e-3), min(theta[-1] + 0.1, math.pi - 1e-3), 600)
-        extra = {
-            "control_law": {
-                "type": "constant_clock",
-                "cone_angle_deg": 0.0,
-                "stages": [
-                    {
-                        "theta_start_deg": math.degrees(theta[0]),
-                        "theta_end_deg": math.degrees(theta[-1]),
-                        "clock_angle_deg": 0.0,
-                    }
-                ],
-            },
-            "surface": {
-                "type": "tabulated",
-                "theta": grid.tolist(),
-                "r": (p_semi / (1.0 + e * np.cos(grid - tp))).tolist(),
-            },
-            "theta_end": float(theta[-1]),
-        }
+        r_grid = p_semi / (1.0 + e * np.cos(grid - tp))
+        extra = _meridian_fields(0.0, math.degrees(theta[0]), theta[-1], grid, r_grid)
     return _trajectory_dict(
         t,
         position,
@@ -190,6 +199,7 @@ def log_spiral_trajectory(
     velocity = (speed * math.sin(ga))[:, None] * r_hat + (speed * math.cos(ga))[:, None] * theta_hat
     normal = math.cos(al) * r_hat + math.sin(al) * theta_hat
     grid = np.linspace(max(th0 - 0.1, 1e-3), min(theta[-1] + 0.1, math.pi - 1e-3), 600)
+    r_grid = r0 * np.exp(math.tan(ga) * (grid - th0))
     return _trajectory_dict(
         t,
         position,
@@ -198,21 +208,5 @@ def log_spiral_trajectory(
         mu,
         beta,
         "sail_nlp.verify.log_spiral_trajectory",
-        control_law={
-            "type": "constant_clock",
-            "cone_angle_deg": cone_angle_deg,
-            "stages": [
-                {
-                    "theta_start_deg": theta0_deg,
-                    "theta_end_deg": math.degrees(theta[-1]),
-                    "clock_angle_deg": 0.0,
-                }
-            ],
-        },
-        surface={
-            "type": "tabulated",
-            "theta": grid.tolist(),
-            "r": (r0 * np.exp(math.tan(ga) * (grid - th0))).tolist(),
-        },
-        theta_end=float(theta[-1]),
+        **_meridian_fields(cone_angle_deg, theta0_deg, theta[-1], grid, r_grid),
     )

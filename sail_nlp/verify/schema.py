@@ -183,6 +183,106 @@ def _parse_surface(surf: Any, source: str, key: str) -> Surface:
     raise InputError(source, f"{key}.type", f"must be sphere, cylinder or tabulated, got {kind!r}")
 
 
+def _unwrap(data: Any, source: str) -> tuple[Mapping, str]:
+    """The trajectory object and the key prefix of its fields (``"trajectory."`` if wrapped)."""
+    prefix = ""
+    if isinstance(data, Mapping) and "trajectory" in data:
+        data, prefix = data["trajectory"], "trajectory."
+    if not isinstance(data, Mapping):
+        raise InputError(source, prefix.rstrip("."), "must be a JSON object")
+    return data, prefix
+
+
+def _samples(
+    data: Mapping, source: str, prefix: str
+) -> tuple[float, float, FloatArray, dict[str, FloatArray]]:
+    """``mu``, ``beta``, ``time`` and the (M, 3) arrays, checked; the schema first."""
+    if "schema" not in data:
+        raise InputError(source, prefix + "schema", f"missing (expected {SCHEMA!r})")
+    if data["schema"] != SCHEMA:
+        raise InputError(
+            source, prefix + "schema", f"unknown {data['schema']!r}, expected {SCHEMA!r}"
+        )
+    _require(
+        data,
+        ("mu", "beta", "time", "position", "velocity", "sail_normal"),
+        source,
+        prefix.rstrip("."),
+    )
+    mu = _number(data["mu"], source, prefix + "mu", positive=True)
+    beta = _number(data["beta"], source, prefix + "beta", positive=True)
+    time = _array(data["time"], source, prefix + "time", (None,))
+    m = len(time)
+    if m < 2:
+        raise InputError(source, prefix + "time", f"needs at least 2 samples, got {m}")
+    arrays = {}
+    for name in ("position", "velocity", "sail_normal"):
+        arr = _array(data[name], source, prefix + name, (None, 3))
+        if len(arr) != m:
+            raise InputError(source, prefix + name, f"has {len(arr)} samples, time has {m}")
+        arrays[name] = arr
+    norm_err = np.abs(np.linalg.norm(arrays["sail_normal"], axis=1) - 1.0)
+    if np.any(norm_err > NORMAL_TOL):
+        i = int(np.argmax(norm_err))
+        raise InputError(
+            source,
+            prefix + "sail_normal",
+            f"not a unit vector at sample {i} (|n| - 1 = {norm_err[i]:.3g})",
+        )
+    if np.any(np.linalg.norm(arrays["position"], axis=1) == 0):
+        raise InputError(source, prefix + "position", "a sample is at the Sun (r = 0)")
+    return mu, beta, time, arrays
+
+
+def _stages(data: Mapping, source: str, prefix: str, time: FloatArray) -> np.ndarray:
+    """The stage index of every sample (default all 0), and time ordered within stages."""
+    m = len(time)
+    if "stage" in data:
+        stage_f = _array(data["stage"], source, prefix + "stage", (None,))
+        if len(stage_f) != m:
+            raise InputError(source, prefix + "stage", f"has {len(stage_f)} samples, time has {m}")
+        if np.any(stage_f != np.round(stage_f)):
+            raise InputError(source, prefix + "stage", "must be integers")
+        stage = stage_f.astype(int)
+        steps = np.diff(stage)
+        if stage[0] != 0 or np.any((steps != 0) & (steps != 1)):
+            raise InputError(source, prefix + "stage", "must start at 0 and increase in steps of 1")
+    else:
+        stage = np.zeros(m, dtype=int)
+    dt = np.diff(time)
+    same_stage = np.diff(stage) == 0
+    if np.any(dt < 0):
+        raise InputError(
+            source, prefix + "time", f"decreases at sample {int(np.flatnonzero(dt < 0)[0]) + 1}"
+        )
+    if np.any((dt == 0) & same_stage):
+        i = int(np.flatnonzero((dt == 0) & same_stage)[0]) + 1
+        raise InputError(source, prefix + "time", f"repeats at sample {i} inside a stage")
+    counts = np.bincount(stage)
+    if np.any(counts < 2):
+        raise InputError(
+            source, prefix + "stage", f"stage {int(np.argmin(counts))} has < 2 samples"
+        )
+    return stage
+
+
+def _theta(data: Mapping, source: str, prefix: str, position: FloatArray) -> FloatArray | None:
+    """The optional ``theta`` samples, which must agree with ``position``."""
+    if "theta" not in data:
+        return None
+    theta = _array(data["theta"], source, prefix + "theta", (None,))
+    if len(theta) != len(position):
+        raise InputError(
+            source, prefix + "theta", f"has {len(theta)} samples, time has {len(position)}"
+        )
+    err = np.abs(theta - polar_angle(position))
+    if np.any(err > THETA_TOL):
+        raise InputError(
+            source, prefix + "theta", f"disagrees with position at sample {int(np.argmax(err))}"
+        )
+    return theta
+
+
 def parse_trajectory(data: Mapping, source: str) -> Trajectory:
     """Validate a trajectory object (schema ``sail_nlp.trajectory/1``) and return it.
 
@@ -202,98 +302,25 @@ def parse_trajectory(data: Mapping, source: str) -> Trajectory:
         stage indices not 0, 1, 2, ... in order, inconsistent ``theta``, bad ``control_law``,
         ``surface`` or ``theta_end``.
     """
-    prefix = ""
-    if isinstance(data, Mapping) and "trajectory" in data:
-        data, prefix = data["trajectory"], "trajectory."
-    if not isinstance(data, Mapping):
-        raise InputError(source, prefix.rstrip("."), "must be a JSON object")
-
-    def key(name: str) -> str:
-        return prefix + name
-
-    if "schema" not in data:
-        raise InputError(source, key("schema"), f"missing (expected {SCHEMA!r})")
-    if data["schema"] != SCHEMA:
-        raise InputError(source, key("schema"), f"unknown {data['schema']!r}, expected {SCHEMA!r}")
-    _require(
-        data,
-        ("mu", "beta", "time", "position", "velocity", "sail_normal"),
-        source,
-        prefix.rstrip("."),
-    )
-    mu = _number(data["mu"], source, key("mu"), positive=True)
-    beta = _number(data["beta"], source, key("beta"), positive=True)
-    time = _array(data["time"], source, key("time"), (None,))
-    m = len(time)
-    if m < 2:
-        raise InputError(source, key("time"), f"needs at least 2 samples, got {m}")
-    arrays = {}
-    for name in ("position", "velocity", "sail_normal"):
-        arr = _array(data[name], source, key(name), (None, 3))
-        if len(arr) != m:
-            raise InputError(source, key(name), f"has {len(arr)} samples, time has {m}")
-        arrays[name] = arr
-    norm_err = np.abs(np.linalg.norm(arrays["sail_normal"], axis=1) - 1.0)
-    if np.any(norm_err > NORMAL_TOL):
-        i = int(np.argmax(norm_err))
-        raise InputError(
-            source,
-            key("sail_normal"),
-            f"not a unit vector at sample {i} (|n| - 1 = {norm_err[i]:.3g})",
-        )
-    if np.any(np.linalg.norm(arrays["position"], axis=1) == 0):
-        raise InputError(source, key("position"), "a sample is at the Sun (r = 0)")
-
-    if "stage" in data:
-        stage_f = _array(data["stage"], source, key("stage"), (None,))
-        if len(stage_f) != m:
-            raise InputError(source, key("stage"), f"has {len(stage_f)} samples, time has {m}")
-        if np.any(stage_f != np.round(stage_f)):
-            raise InputError(source, key("stage"), "must be integers")
-        stage = stage_f.astype(int)
-        steps = np.diff(stage)
-        if stage[0] != 0 or np.any((steps != 0) & (steps != 1)):
-            raise InputError(source, key("stage"), "must start at 0 and increase in steps of 1")
-    else:
-        stage = np.zeros(m, dtype=int)
-    dt = np.diff(time)
-    same_stage = np.diff(stage) == 0
-    if np.any(dt < 0):
-        raise InputError(
-            source, key("time"), f"decreases at sample {int(np.flatnonzero(dt < 0)[0]) + 1}"
-        )
-    if np.any((dt == 0) & same_stage):
-        i = int(np.flatnonzero((dt == 0) & same_stage)[0]) + 1
-        raise InputError(source, key("time"), f"repeats at sample {i} inside a stage")
-    counts = np.bincount(stage)
-    if np.any(counts < 2):
-        raise InputError(source, key("stage"), f"stage {int(np.argmin(counts))} has < 2 samples")
-
-    theta = None
-    if "theta" in data:
-        theta = _array(data["theta"], source, key("theta"), (None,))
-        if len(theta) != m:
-            raise InputError(source, key("theta"), f"has {len(theta)} samples, time has {m}")
-        err = np.abs(theta - polar_angle(arrays["position"]))
-        if np.any(err > THETA_TOL):
-            raise InputError(
-                source, key("theta"), f"disagrees with position at sample {int(np.argmax(err))}"
-            )
+    data, prefix = _unwrap(data, source)
+    mu, beta, time, arrays = _samples(data, source, prefix)
+    stage = _stages(data, source, prefix, time)
+    theta = _theta(data, source, prefix, arrays["position"])
     src = data.get("source")
     if src is not None and not isinstance(src, str):
-        raise InputError(source, key("source"), "must be a string")
+        raise InputError(source, prefix + "source", "must be a string")
     law = (
-        _parse_control_law(data["control_law"], source, key("control_law"))
+        _parse_control_law(data["control_law"], source, prefix + "control_law")
         if data.get("control_law") is not None
         else None
     )
     surface = (
-        _parse_surface(data["surface"], source, key("surface"))
+        _parse_surface(data["surface"], source, prefix + "surface")
         if data.get("surface") is not None
         else None
     )
     theta_end = (
-        _number(data["theta_end"], source, key("theta_end"))
+        _number(data["theta_end"], source, prefix + "theta_end")
         if data.get("theta_end") is not None
         else None
     )
