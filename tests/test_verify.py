@@ -485,6 +485,86 @@ def test_thresholds_from_mapping():
     assert err.value.key == "verification.rtol"
 
 
+def _rename(path: tuple, old: str, new: str):
+    """Rename key ``old`` of the object at ``path`` (keys / indices from the top) to ``new``."""
+
+    def f(d):
+        for p in path:
+            d = d[p]
+        d[new] = d.pop(old)
+
+    return f
+
+
+def _add(path: tuple, key: str, value):
+    def f(d):
+        for p in path:
+            d = d[p]
+        d[key] = value
+
+    return f
+
+
+# (mutation, key path reported, suggested key or None); the suggestion is difflib's nearest known
+# key of that object (cutoff 0.6, as for every TOML table: sail_nlp.inputs.fields.Table.done)
+UNKNOWN = {
+    "misspelt required field": (
+        _rename((), "sail_normal", "sail_normals"),
+        "sail_normals",
+        "sail_normal",
+    ),
+    "misspelt optional field": (_rename((), "theta_end", "theta_ends"), "theta_ends", "theta_end"),
+    "unrelated field": (_add((), "colour", "red"), "colour", None),
+    "law field": (
+        _rename(("control_law",), "cone_angle_deg", "cone_angle"),
+        "control_law.cone_angle",
+        "cone_angle_deg",
+    ),
+    "stage field of another law type": (
+        _add(("control_law", "stages", 0), "k", 1.0),
+        "control_law.stages[0].k",
+        None,
+    ),
+    "tabulated surface field": (_add(("surface",), "rr", [1.0]), "surface.rr", "r"),
+    "field of another surface type": (
+        _set("surface", {"type": "sphere", "a": 0.5, "R": 0.5, "rho": 1.0}),
+        "surface.rho",
+        None,
+    ),
+    "misspelt surface type key": (
+        _set("surface", {"typ": "cylinder", "rho": 1.0}),
+        "surface.typ",
+        "type",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(UNKNOWN))
+def test_unknown_key_is_rejected_with_its_path_and_a_suggestion(case):
+    mutate, key, hint = UNKNOWN[case]
+    for wrapped in (False, True):
+        data = _good()
+        mutate(data)
+        with pytest.raises(InputError) as err:
+            parse_trajectory({"trajectory": data} if wrapped else data, "bad.json")
+        assert err.value.key == ("trajectory." if wrapped else "") + key
+        assert err.value.message == "unknown key" + (f" (did you mean {hint!r}?)" if hint else "")
+
+
+def test_producer_annotations_are_accepted_and_change_nothing():
+    # what sail_nlp's own writers add: "phi" and "_phi_at_stage_starts_deg" (semi-analytic), a
+    # tabulated surface's "expression"; any key starting with "_" is a producer's note
+    plain = run(_good())
+    data = _good()
+    data["phi"] = [0.0] * len(data["time"])
+    data["_phi_at_stage_starts_deg"] = [0.0]
+    data["surface"]["expression"] = {"type": "ellipse"}
+    data["control_law"]["_note"] = "any"
+    data["control_law"]["stages"][0]["_note"] = {"any": 1}
+    annotated = run(data)
+    assert io.dumps_json(annotated.to_dict()) == io.dumps_json(plain.to_dict())
+
+
 # ---------------------------------------------------------------- report, Markdown, figures
 
 

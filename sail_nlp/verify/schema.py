@@ -15,6 +15,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from sail_nlp.inputs.errors import InputError
+from sail_nlp.inputs.fields import Table
 from sail_nlp.verify.dynamics import FloatArray, polar_angle
 from sail_nlp.verify.laws import ControlLaw, LawStage, Surface
 
@@ -23,6 +24,37 @@ SCHEMA = "sail_nlp.trajectory/1"
 NORMAL_TOL = 1e-9
 #: Tolerance on the optional ``theta`` samples against ``position`` (radians).
 THETA_TOL = 1e-8
+
+#: The keys of a trajectory object, of its ``control_law`` and of a law's stage by law type, and
+#: of its ``surface`` by surface type (docs/trajectory-schema.md). Any other key is an error,
+#: except one starting with ``_`` (a producer's own annotation, ignored).
+FIELDS = (
+    "schema",
+    "mu",
+    "beta",
+    "time",
+    "position",
+    "velocity",
+    "sail_normal",
+    "stage",
+    "theta",
+    "phi",
+    "source",
+    "control_law",
+    "surface",
+    "theta_end",
+)
+LAW_FIELDS = ("type", "cone_angle_deg", "stages")
+STAGE_FIELDS = {
+    "periodic": ("theta_start_deg", "theta_end_deg", "k"),
+    "constant_clock": ("theta_start_deg", "theta_end_deg", "clock_angle_deg"),
+    "tabulated": ("theta_start_deg", "theta_end_deg", "theta_deg", "n_theta"),
+}
+SURFACE_FIELDS = {
+    "sphere": ("type", "a", "R", "root"),
+    "cylinder": ("type", "rho"),
+    "tabulated": ("type", "theta", "r", "expression"),
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -73,6 +105,15 @@ def _require(obj: Mapping, names: tuple[str, ...], source: str, key: str) -> Non
             raise InputError(source, f"{key}.{name}" if key else name, "missing")
 
 
+def _known_keys(obj: Mapping, allowed: tuple[str, ...], source: str, key: str) -> None:
+    """Reject the first key of ``obj`` not in ``allowed`` as ``key.<name>: unknown key``.
+
+    The check and its "did you mean" are those of every TOML table (:meth:`Table.done`); keys
+    starting with ``_`` are left alone.
+    """
+    Table({k: v for k, v in obj.items() if not str(k).startswith("_")}, key, source).done(allowed)
+
+
 def _number(value: Any, source: str, key: str, positive: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise InputError(source, key, f"must be a number, got {type(value).__name__}")
@@ -109,6 +150,7 @@ def _array(value: Any, source: str, key: str, shape: tuple[int | None, ...]) -> 
 def _parse_control_law(law: Any, source: str, key: str) -> ControlLaw:
     if not isinstance(law, Mapping):
         raise InputError(source, key, "must be an object")
+    _known_keys(law, LAW_FIELDS, source, key)
     kind = law.get("type")
     if kind not in ("periodic", "constant_clock", "tabulated"):
         raise InputError(
@@ -125,6 +167,7 @@ def _parse_control_law(law: Any, source: str, key: str) -> ControlLaw:
         sk = f"{key}.stages[{i}]"
         if not isinstance(st, Mapping):
             raise InputError(source, sk, "must be an object")
+        _known_keys(st, STAGE_FIELDS[kind], source, sk)
         _require(st, ("theta_start_deg", "theta_end_deg"), source, sk)
         t0 = math.radians(_number(st["theta_start_deg"], source, f"{sk}.theta_start_deg"))
         t1 = math.radians(_number(st["theta_end_deg"], source, f"{sk}.theta_end_deg"))
@@ -155,6 +198,8 @@ def _parse_surface(surf: Any, source: str, key: str) -> Surface:
     if not isinstance(surf, Mapping):
         raise InputError(source, key, "must be an object")
     kind = surf.get("type")
+    every = tuple(dict.fromkeys(k for keys in SURFACE_FIELDS.values() for k in keys))
+    _known_keys(surf, SURFACE_FIELDS.get(kind, every), source, key)
     if kind == "sphere":
         _require(surf, ("a", "R"), source, key)
         root = surf.get("root", "upper")
@@ -196,13 +241,14 @@ def _unwrap(data: Any, source: str) -> tuple[Mapping, str]:
 def _samples(
     data: Mapping, source: str, prefix: str
 ) -> tuple[float, float, FloatArray, dict[str, FloatArray]]:
-    """``mu``, ``beta``, ``time`` and the (M, 3) arrays, checked; the schema first."""
+    """``mu``, ``beta``, ``time`` and the (M, 3) arrays, checked; the schema and keys first."""
     if "schema" not in data:
         raise InputError(source, prefix + "schema", f"missing (expected {SCHEMA!r})")
     if data["schema"] != SCHEMA:
         raise InputError(
             source, prefix + "schema", f"unknown {data['schema']!r}, expected {SCHEMA!r}"
         )
+    _known_keys(data, FIELDS, source, prefix.rstrip("."))
     _require(
         data,
         ("mu", "beta", "time", "position", "velocity", "sail_normal"),
@@ -297,10 +343,11 @@ def parse_trajectory(data: Mapping, source: str) -> Trajectory:
     Raises
     ------
     InputError
-        Naming the offending field: unknown schema, missing or misshapen arrays, unequal lengths,
-        NaN/inf, non-unit sail normals (tolerance 1e-9), time not increasing within a stage,
-        stage indices not 0, 1, 2, ... in order, inconsistent ``theta``, bad ``control_law``,
-        ``surface`` or ``theta_end``.
+        Naming the offending field: unknown schema, an unknown key (with a "did you mean" for a
+        misspelling; keys starting with ``_`` are ignored), missing or misshapen arrays, unequal
+        lengths, NaN/inf, non-unit sail normals (tolerance 1e-9), time not increasing within a
+        stage, stage indices not 0, 1, 2, ... in order, inconsistent ``theta``, bad
+        ``control_law``, ``surface`` or ``theta_end``.
     """
     data, prefix = _unwrap(data, source)
     mu, beta, time, arrays = _samples(data, source, prefix)
