@@ -143,17 +143,30 @@ def _print_summary(doc: dict[str, Any], out: Path) -> None:
 def cmd_verify(args: argparse.Namespace) -> int:
     from sail_nlp import verify
     from sail_nlp.app import io
+    from sail_nlp.inputs import json_lines, locate
 
-    data = io.read_json(args.file)
-    thresholds_table = None
-    if args.problem:
-        from sail_nlp.surface.spec import parse_problem
+    within = ""  # key path in FILE of the table being read (a solution.json's thresholds)
+    try:
+        data = io.read_json(args.file)
+        table, table_source = None, args.file
+        if args.problem:
+            from sail_nlp.surface.spec import parse_problem
 
-        thresholds_table = parse_problem(io.read_toml(args.problem), args.problem).verification
-    elif isinstance(data, dict) and isinstance(data.get("problem"), dict):
-        thresholds_table = (data["problem"].get("as_loaded") or {}).get("verification")
-    thresholds = verify.VerificationThresholds.from_mapping(thresholds_table, args.file)
-    traj = verify.parse_trajectory(data, args.file)
+            table_source = args.problem
+            table = parse_problem(io.read_toml(args.problem), args.problem).verification
+        elif isinstance(data, dict) and isinstance(data.get("problem"), dict):
+            table = (data["problem"].get("as_loaded") or {}).get("verification")
+            within = "problem.as_loaded"
+        thresholds = verify.VerificationThresholds.from_mapping(table, table_source)
+        within = ""
+        traj = verify.parse_trajectory(data, args.file)
+    except InputError as exc:
+        if args.problem and exc.source == args.problem:
+            line = locate.error_line(args.problem, exc)
+        else:
+            line = json_lines.error_line(args.file, exc, within)
+        print(f"error: {line}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     report = verify.verify_trajectory(traj, thresholds)
     out = Path(args.out) if args.out else Path(args.file).parent
     figures = _verification_figures(report, out)
