@@ -10,8 +10,9 @@ import pytest
 
 from sail_nlp.surface import model
 from sail_nlp.surface.baseline import BaselineProblem, flight_time
+from sail_nlp.surface.design import make_design, parameters_of, transcription_of
 from sail_nlp.surface.quadrature import legendre_rule
-from sail_nlp.surface.solve import evaluate, make_design, parameters_of, transcription_of
+from sail_nlp.surface.solve import evaluate
 from sail_nlp.surface.spec import Problem, parse_problem
 from sail_nlp.surface.surfaces import Cylinder, DisplacedSphere, ExpressionSurface
 

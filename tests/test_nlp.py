@@ -9,16 +9,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from sail_nlp.surface.solve import (
-    _bounds,
-    _lifted_guess,
-    evaluate,
-    layout_of,
-    make_design,
-    parameters_of,
-    solve,
-    transcription_of,
-)
+from sail_nlp.surface.design import layout_of, make_design, parameters_of, transcription_of
+from sail_nlp.surface.solve import _bounds, _lifted_guess, evaluate, solve
 from sail_nlp.surface.spec import Problem, parse_problem
 
 # Paper, Table 1 (flight times in days; k of the first stage of the multi-stage rows).

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from sail_nlp.surface import transcription
-from sail_nlp.surface.solve import layout_of, make_design, parameters_of, solve, transcription_of
+from sail_nlp.surface.design import layout_of, make_design, parameters_of, transcription_of
+from sail_nlp.surface.solve import solve
 from sail_nlp.surface.spec import Problem
 from sail_nlp.surface.transcription import BUILD_COUNTS, FlightTimeTranscription, Layout
 

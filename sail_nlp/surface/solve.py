@@ -4,24 +4,35 @@
   stage controls and transition angles, with a quadrature error estimate (N against 2N nodes).
 - :func:`solve` minimizes the total flight time with IPOPT from one or several starts
   (listed or seeded random), and returns the best optimum and the distinct local optima.
-- :func:`sample_trajectory` turns a design into the dense trajectory of
-  docs/trajectory-schema.md (inertial Cartesian position, velocity and sail normal).
 
-Nothing here reads or writes files, and nothing raises on solver failure: a failed or infeasible
-solve is a :class:`~sail_nlp.surface.results.SolveResult` with ``success=False``.
+Both attach the dense trajectory of :mod:`sail_nlp.surface.trajectory`; the design vectors are
+:mod:`sail_nlp.surface.design`. Nothing here reads or writes files, and nothing raises on solver
+failure: a failed or infeasible solve is a :class:`~sail_nlp.surface.results.SolveResult` with
+``success=False``.
 """
 
 from __future__ import annotations
 
-import itertools
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from sail_nlp.surface.quadrature import CompositeRule, legendre_rule
+# layout_of, make_design, parameters_of, transcription_of and sample_trajectory are imported
+# from here by the app, scripts and tests, as before the split
+from sail_nlp.surface.design import (
+    edges_of,
+    layout_of,
+    make_design,
+    parameters_of,
+    refine_design,
+    split_design,
+    transcription_of,
+    user_control,
+)
 from sail_nlp.surface.results import (
     EvaluationResult,
     LocalOptimum,
@@ -31,125 +42,19 @@ from sail_nlp.surface.results import (
     explain_status,
 )
 from sail_nlp.surface.spec import Problem
-from sail_nlp.surface.transcription import (
-    DEFAULT_NODES_PER_ELEMENT,
-    FlightTimeTranscription,
-    Layout,
-    get_transcription,
-    nlp_parameters,
-)
+from sail_nlp.surface.trajectory import TrajectoryDoesNotExist, sample_trajectory
+from sail_nlp.surface.transcription import FlightTimeTranscription, Layout
 
-TRAJECTORY_SCHEMA = "sail_nlp.trajectory/1"
-
-
-# --- design vectors -------------------------------------------------------------------------
-
-
-def layout_of(problem: Problem, nodes: int | None = None) -> Layout:
-    """The NLP structure of a problem (``nodes`` overrides ``[quadrature] nodes_per_stage``).
-
-    Stages of more than ``nodes_per_element`` nodes are split into composite Gauss-Legendre
-    elements (:func:`sail_nlp.surface.quadrature.stage_rule`); the file's ``[quadrature]
-    nodes_per_element`` is used when the spec provides it, else the transcription's default.
-    """
-    per_element = getattr(problem.quadrature, "nodes_per_element", DEFAULT_NODES_PER_ELEMENT)
-    return Layout(
-        problem.control.law,
-        problem.control.stages,
-        nodes or problem.quadrature.nodes_per_stage,
-        per_element,
-    )
-
-
-def transcription_of(problem: Problem, nodes: int | None = None) -> FlightTimeTranscription:
-    return get_transcription(problem.surface, layout_of(problem, nodes))
-
-
-def parameters_of(problem: Problem) -> np.ndarray:
-    return nlp_parameters(
-        problem.sail.beta,
-        problem.mu,
-        math.radians(problem.trajectory.theta_start_deg),
-        math.radians(problem.trajectory.theta_end_deg),
-    )
-
-
-def _edges(problem: Problem, transitions: np.ndarray) -> np.ndarray:
-    th0 = math.radians(problem.trajectory.theta_start_deg)
-    thf = math.radians(problem.trajectory.theta_end_deg)
-    return np.concatenate([[th0], transitions, [thf]])
-
-
-def _nodes_of(edges: np.ndarray, rule: CompositeRule) -> list[np.ndarray]:
-    x = rule.nodes
-    return [a + (x + 1.0) * (b - a) / 2.0 for a, b in itertools.pairwise(edges)]
-
-
-def make_design(
-    problem: Problem,
-    controls: Sequence[float],
-    transitions_deg: Sequence[float] | None = None,
-    cone_angle_deg: float | None = None,
-    nodes: int | None = None,
-) -> np.ndarray:
-    """Design vector ``[controls, transitions (rad), cone (rad)]`` from user units.
-
-    ``controls`` are one value per stage: k (periodic, free — for the free law the initial
-    ``n_theta`` profile is that of the periodic law with this k), or the clock angle in degrees.
-    Transitions default to equal stage widths in theta.
-    """
-    n = problem.control.stages
-    layout = layout_of(problem, nodes)
-    controls = [float(c) for c in controls]
-    if len(controls) == 1 and n > 1:
-        controls = controls * n
-    if len(controls) != n:
-        raise ValueError(f"{n} stages need {n} control values, got {len(controls)}")
-    th0, thf = problem.trajectory.theta_start_deg, problem.trajectory.theta_end_deg
-    if transitions_deg is None or len(transitions_deg) == 0:
-        transitions_deg = list(np.linspace(th0, thf, n + 1)[1:-1])
-    if len(transitions_deg) != n - 1:
-        raise ValueError(f"{n} stages need {n - 1} transition angles, got {len(transitions_deg)}")
-    transitions = np.radians(np.asarray(transitions_deg, dtype=float))
-    cone = math.radians(problem.sail.cone_angle_deg if cone_angle_deg is None else cone_angle_deg)
-    if problem.control.law == "periodic":
-        ctl = np.asarray(controls)
-    elif problem.control.law == "constant_clock":
-        ctl = np.radians(controls)
-    else:
-        nodes_th = _nodes_of(_edges(problem, transitions), layout.rule)
-        ctl = np.concatenate([np.sin(k * th) for k, th in zip(controls, nodes_th)])
-    return np.concatenate([ctl, transitions, [cone]])
-
-
-def _split(
-    problem: Problem, layout: Layout, design: np.ndarray
-) -> tuple[list[Any], np.ndarray, float]:
-    ctl = design[layout.sl_controls]
-    if layout.law == "free":
-        controls = [ctl[i * layout.nodes : (i + 1) * layout.nodes] for i in range(layout.stages)]
-    else:
-        controls = list(ctl)
-    return controls, np.asarray(design[layout.sl_transitions]), float(design[layout.i_cone])
-
-
-def _user_control(problem: Problem, c: Any) -> float | None:
-    if problem.control.law == "periodic":
-        return float(c)
-    if problem.control.law == "constant_clock":
-        return math.degrees(float(c))
-    return None
-
-
-def _refine_design(problem: Problem, design: np.ndarray, nodes: int) -> np.ndarray:
-    """The same design on ``nodes`` nodes per stage (free law: interpolate n_theta)."""
-    if problem.control.law != "free":
-        return design
-    src = layout_of(problem)
-    interp = src.rule.interpolation_matrix(layout_of(problem, nodes).rule.nodes)
-    controls, transitions, cone = _split(problem, src, design)
-    ctl = np.concatenate([interp @ c for c in controls])
-    return np.concatenate([ctl, transitions, [cone]])
+__all__ = [
+    "Progress",
+    "evaluate",
+    "layout_of",
+    "make_design",
+    "parameters_of",
+    "sample_trajectory",
+    "solve",
+    "transcription_of",
+]
 
 
 # --- evaluation -----------------------------------------------------------------------------
@@ -166,8 +71,8 @@ def _evaluate_design(
     times = np.asarray(out[1]).ravel()
     q = np.asarray(out[2]).ravel()
     j = np.asarray(out[3]).ravel()
-    controls, transitions, cone = _split(problem, layout, design)
-    edges = _edges(problem, transitions)
+    controls, transitions, cone = split_design(problem, layout, design)
+    edges = edges_of(problem, transitions)
     r_edges = np.asarray(tr.mapped("radius_function", edges.size)(edges.reshape(1, -1))).ravel()
     stages = []
     for i in range(layout.stages):
@@ -177,7 +82,7 @@ def _evaluate_design(
             StageResult(
                 index=i,
                 control_name=problem.control.parameter_name if layout.law != "free" else "n_theta",
-                control=_user_control(problem, controls[i]),
+                control=user_control(problem, controls[i]),
                 theta_start_deg=math.degrees(edges[i]),
                 theta_end_deg=math.degrees(edges[i + 1]),
                 flight_time_days=float(times[i]),
@@ -221,8 +126,8 @@ def _flight_time_at(problem: Problem, design: np.ndarray, nodes: int) -> float:
     """
     fine = layout_of(problem, nodes)
     tr = transcription_of(problem, nodes)
-    controls, transitions, cone = _split(problem, fine, _refine_design(problem, design, nodes))
-    edges = _edges(problem, transitions)
+    controls, transitions, cone = split_design(problem, fine, refine_design(problem, design, nodes))
+    edges = edges_of(problem, transitions)
     ctl = np.column_stack([np.atleast_1d(np.asarray(c, dtype=float)) for c in controls])
     times = tr.mapped("stage_time_function", fine.stages)(
         edges[:-1].reshape(1, -1), edges[1:].reshape(1, -1), ctl, cone, parameters_of(problem)
@@ -257,6 +162,18 @@ def _with_phi(result: EvaluationResult, traj: dict[str, Any]) -> EvaluationResul
     phis = traj["_phi_at_stage_starts_deg"]
     return replace(
         result, stages=tuple(replace(s, phi_start_deg=phis[s.index]) for s in result.stages)
+    )
+
+
+def _does_not_exist(result: EvaluationResult, exc: TrajectoryDoesNotExist) -> EvaluationResult:
+    from dataclasses import replace
+
+    return replace(
+        result,
+        success=False,
+        status="Trajectory_Does_Not_Exist",
+        message=str(exc),
+        flight_time_days=float("nan"),
     )
 
 
@@ -357,14 +274,43 @@ def solve(
     options = {**problem.solver_options, **(extra_solver_options or {})}
     solver = tr.solver(options)
     build_time = time.perf_counter() - t_build
+    run = _run_starts(problem, layout, tr, solver, progress)
+    # the provenance every result carries, converged or not
+    common: dict[str, Any] = {
+        "iterations": run.iterations,
+        "ipopt_time_s": run.ipopt_time,
+        "build_time_s": build_time,
+        "starts": tuple(run.outcomes),
+        "solver_options": options,
+        "seed": problem.optimization.seed,
+    }
+    if not run.found:
+        return _no_start_converged(run, common), None
+    return _best_optimum(problem, layout, run, common)
+
+
+@dataclass
+class _StartsRun:
+    """What the multi-start loop collected: every start's outcome and the converged designs."""
+
+    outcomes: list[StartOutcome] = field(default_factory=list)
+    found: list[tuple[float, np.ndarray, int]] = field(default_factory=list)
+    iterations: int = 0
+    ipopt_time: float = 0.0
+    statuses: list[str] = field(default_factory=list)
+
+
+def _run_starts(
+    problem: Problem,
+    layout: Layout,
+    tr: FlightTimeTranscription,
+    solver: Any,
+    progress: Progress | None,
+) -> _StartsRun:
+    """IPOPT from every start of :func:`_starts` in turn (a start that raises is a failure)."""
     bounds = _bounds(problem, layout)
     p = parameters_of(problem)
-
-    outcomes: list[StartOutcome] = []
-    found: list[tuple[float, np.ndarray, int]] = []
-    iterations = 0
-    ipopt_time = 0.0
-    statuses: list[str] = []
+    run = _StartsRun()
     starts = _starts(problem)
     for index, (origin, design0) in enumerate(starts):
         x0 = np.concatenate([design0, _lifted_guess(problem, tr, design0)])
@@ -377,41 +323,43 @@ def solve(
             iters = int(stats.get("iter_count", 0))
         except RuntimeError:
             status, ok, iters, sol = "Evaluation_Failed", False, 0, None
-        ipopt_time += time.perf_counter() - t0
-        iterations += iters
-        statuses.append(status)
+        run.ipopt_time += time.perf_counter() - t0
+        run.iterations += iters
+        run.statuses.append(status)
         value = float(sol["f"]) if ok and sol is not None else None
         if ok and sol is not None:
             x = np.asarray(sol["x"]).ravel()
-            found.append((float(sol["f"]), x[: layout.n_design], index))
-        outcomes.append(StartOutcome(index, origin, ok, status, iters, value))
+            run.found.append((float(sol["f"]), x[: layout.n_design], index))
+        run.outcomes.append(StartOutcome(index, origin, ok, status, iters, value))
         if progress is not None:
-            progress(index + 1, len(starts), min((f[0] for f in found), default=None))
+            progress(index + 1, len(starts), min((f[0] for f in run.found), default=None))
+    return run
 
-    if not found:
-        status = max(set(statuses), key=statuses.count)
-        message = f"No start converged ({len(outcomes)} tried; IPOPT: {status}). " + explain_status(
-            status
-        )
-        return (
-            SolveResult(
-                success=False,
-                status=status,
-                message=message,
-                flight_time_days=None,
-                evaluation=None,
-                design=(),
-                iterations=iterations,
-                ipopt_time_s=ipopt_time,
-                build_time_s=build_time,
-                starts=tuple(outcomes),
-                local_optima=(),
-                solver_options=options,
-                seed=problem.optimization.seed,
-            ),
-            None,
-        )
 
+def _no_start_converged(run: _StartsRun, common: dict[str, Any]) -> SolveResult:
+    """The failed result: the most frequent IPOPT status, explained."""
+    statuses = run.statuses
+    status = max(set(statuses), key=statuses.count)
+    message = f"No start converged ({len(run.outcomes)} tried; IPOPT: {status}). " + explain_status(
+        status
+    )
+    return SolveResult(
+        success=False,
+        status=status,
+        message=message,
+        flight_time_days=None,
+        evaluation=None,
+        design=(),
+        local_optima=(),
+        **common,
+    )
+
+
+def _best_optimum(
+    problem: Problem, layout: Layout, run: _StartsRun, common: dict[str, Any]
+) -> tuple[SolveResult, dict[str, Any] | None]:
+    """The best converged start, evaluated (Eq 12) and densely sampled, and the distinct optima."""
+    found = run.found
     found.sort(key=lambda item: item[0])
     optima = _distinct_optima(problem, layout, found)
     best_value, best_design, best_index = found[0]
@@ -421,7 +369,7 @@ def solve(
         evaluation = _with_phi(evaluation, traj)
     except TrajectoryDoesNotExist as exc:
         traj, evaluation = None, _does_not_exist(evaluation, exc)
-    best_status = outcomes[best_index].status
+    best_status = run.outcomes[best_index].status
     message = explain_status(best_status)
     if len(optima) > 1:
         message += f" The multi-start found {len(optima)} distinct local optima; this is the best."
@@ -435,13 +383,8 @@ def solve(
             flight_time_days=evaluation.flight_time_days if evaluation.success else best_value,
             evaluation=evaluation,
             design=tuple(float(v) for v in best_design),
-            iterations=iterations,
-            ipopt_time_s=ipopt_time,
-            build_time_s=build_time,
-            starts=tuple(outcomes),
             local_optima=tuple(optima),
-            solver_options=options,
-            seed=problem.optimization.seed,
+            **common,
         ),
         traj,
     )
@@ -468,13 +411,13 @@ def _distinct_optima(
             groups.append((value, design, [index]))
     out = []
     for value, design, members in groups:
-        controls, transitions, cone = _split(problem, layout, design)
+        controls, transitions, cone = split_design(problem, layout, design)
         ctl = tuple(
             float(v)
             for v in (
                 np.concatenate(controls)
                 if layout.law == "free"
-                else [_user_control(problem, c) for c in controls]
+                else [user_control(problem, c) for c in controls]
             )
         )
         out.append(
@@ -487,274 +430,3 @@ def _distinct_optima(
             )
         )
     return out
-
-
-# --- dense trajectory -----------------------------------------------------------------------
-
-# Composite Gauss-Legendre rule in log(theta) for the azimuth integral (Eq 5)
-_PHI_PANELS = 32
-# Gauss-Legendre nodes per stage of the dense trajectory
-_DENSE_NODES = 120
-_PHI_NODES = 16
-
-
-def sample_trajectory(
-    problem: Problem, design: np.ndarray, samples: int | None = None
-) -> dict[str, Any]:
-    """Dense trajectory of a design in the schema of docs/trajectory-schema.md.
-
-    Per stage: r, n_theta, n_phi at ``samples`` points uniform in theta; the inner integrals
-    (Eqs 6, 7) and the time (Eq 12) by the stage's spectral integration matrix evaluated at the
-    samples; theta_dot, r_dot, phi_dot from Eqs 9, 3 and 11; phi from Eq 5 integrated in
-    ``log(theta)`` (where Eq 5's ``1/theta^2`` behaviour at the pole is smooth) from
-    ``phi_reference_deg`` in the first stage and continuously across transitions.
-    Stage 0 is sampled from ``phi_reference_deg`` on (Eq 5 diverges at the pole).
-    """
-    # Off the nodes the N-point interpolants are less accurate than the Gauss sum of Eq 12, so
-    # the dense output uses a finer rule for the same design (same control polynomial).
-    dense_nodes = max(layout_of(problem).nodes, _DENSE_NODES)
-    design = _refine_design(problem, np.asarray(design, dtype=float), dense_nodes)
-    layout = layout_of(problem, dense_nodes)
-    tr = transcription_of(problem, dense_nodes)
-    rule = layout.rule
-    phi_rule = legendre_rule(_PHI_NODES)
-    p = parameters_of(problem)
-    beta, mu = problem.sail.beta, problem.mu
-    m = samples or problem.trajectory.samples_per_stage
-    max_step = math.radians(problem.trajectory.max_step_deg)
-    controls, transitions, cone = _split(problem, layout, design)
-    edges = _edges(problem, transitions)
-    sin_a, cos_a = math.sin(cone), math.cos(cone)
-
-    def components(th: np.ndarray, ctl: Any, x_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        if layout.law == "free":
-            v = np.clip(rule.interpolate(x_ref, ctl), -1.0, 1.0)
-            return sin_a * v, sin_a * np.sqrt(1.0 - v**2)
-        vw = tr.mapped("control_function", th.size)(th.reshape(1, -1), float(ctl))
-        return sin_a * np.asarray(vw[0]).ravel(), sin_a * np.asarray(vw[1]).ravel()
-
-    def state_at(
-        th: np.ndarray, prof: list[np.ndarray], a: float, h: float, ctl: Any
-    ) -> dict[str, np.ndarray]:
-        x_ref = 2.0 * (th - a) / h - 1.0
-        # C, S, A (Eqs 6, 7) and t (Eq 12) at the targets: one (M x N) @ (N x 4) product
-        c_cum, s_cum, a_cum, t_rel = (
-            rule.integrate(x_ref, np.column_stack(prof[5:9])) * (h / 2.0)
-        ).T
-        n_th, n_ph = components(th, ctl, x_ref)
-        vals = tr.mapped("pointwise_function", th.size)(
-            th.reshape(1, -1),
-            n_th.reshape(1, -1),
-            n_ph.reshape(1, -1),
-            c_cum.reshape(1, -1),
-            s_cum.reshape(1, -1),
-            a_cum.reshape(1, -1),
-            cone,
-            beta,
-            mu,
-        )
-        r, g, q, thd, rd, phd, dphi = (np.asarray(v).ravel() for v in vals)
-        return {
-            "n_theta": n_th,
-            "n_phi": n_ph,
-            "r": r,
-            "g": g,
-            "q": q,
-            "theta_dot": thd,
-            "r_dot": rd,
-            "phi_dot": phd,
-            "dphi_dtheta": dphi,
-            "t_rel": t_rel,
-        }
-
-    theta_ref = math.radians(problem.trajectory.phi_reference_deg)
-    phi = math.radians(problem.trajectory.phi_start_deg)
-    t_start = 0.0
-    arrays: dict[str, list[np.ndarray]] = {
-        k: [] for k in ("time", "theta", "phi", "position", "velocity", "normal", "stage")
-    }
-    phi_at_starts: list[float | None] = []
-    for i in range(layout.stages):
-        a, b = float(edges[i]), float(edges[i + 1])
-        h = b - a
-        ctl = controls[i]
-        prof = [np.asarray(v).ravel() for v in tr.stage_profile_function(a, b, ctl, cone, p)]
-        lo = a
-        if i == 0 and theta_ref > a:
-            lo = min(theta_ref, a + 0.5 * h)
-        phi_at_starts.append(math.degrees(phi) if lo == a else None)
-        # Eq 5 in s = log(theta): d phi / d s = theta d phi / d theta is smooth near the pole;
-        # composite panels, because 1/D in Eq 5 can be steep where theta_dot^2 gets small
-        edges_s = np.linspace(math.log(lo), math.log(b), _PHI_PANELS + 1)
-        half = np.diff(edges_s) / 2.0
-        s_nodes = (edges_s[:-1, None] + (phi_rule.nodes[None, :] + 1.0) * half[:, None]).ravel()
-        dphi_ds = np.exp(s_nodes) * state_at(np.exp(s_nodes), prof, a, h, ctl)["dphi_dtheta"]
-        dphi_ds = dphi_ds.reshape(_PHI_PANELS, -1)
-        panel_totals = half * (dphi_ds @ phi_rule.weights)
-        before = np.concatenate([[0.0], np.cumsum(panel_totals)])
-
-        def phi_of(
-            th: np.ndarray,
-            edges_s: np.ndarray = edges_s,
-            half: np.ndarray = half,
-            phi0: float = phi,
-            dphi_ds: np.ndarray = dphi_ds,
-            before: np.ndarray = before,
-        ) -> np.ndarray:
-            s_th = np.log(th)
-            j = np.clip(np.searchsorted(edges_s, s_th, side="right") - 1, 0, _PHI_PANELS - 1)
-            x = (s_th - edges_s[j]) / half[j] - 1.0
-            # every target against its own panel's nodal values, all targets at once
-            partial = half[j] * np.einsum("ij,ij->i", phi_rule.integration_matrix(x), dphi_ds[j])
-            return phi0 + before[j] + partial
-
-        def time_radius_of(
-            th: np.ndarray,
-            prof: list[np.ndarray] = prof,
-            a: float = a,
-            h: float = h,
-            ctl: Any = ctl,
-        ) -> tuple[np.ndarray, np.ndarray]:
-            # only t (Eq 12) and r are needed here: no inner integrals, no Eq 9-11
-            x_ref = 2.0 * (th - a) / h - 1.0
-            t_rel = (h / 2.0) * rule.integrate(x_ref, prof[8])
-            r = np.asarray(tr.mapped("radius_function", th.size)(th.reshape(1, -1))).ravel()
-            return t_rel, r
-
-        # Eq 9 must hold between the quadrature nodes too (up to the stage end, past the last node)
-        grid = np.linspace(a if i > 0 else lo, b, 801)
-        q_grid = state_at(grid, prof, a, h, ctl)["q"]
-        if not np.all(q_grid > 0):
-            raise TrajectoryDoesNotExist(i, math.degrees(float(grid[np.argmax(~(q_grid > 0))])))
-        th = _sample_angles(lo, b, m, max_step, phi_of, time_radius_of, mu)
-        st = state_at(th, prof, a, h, ctl)
-        phis = phi_of(th)
-        t = t_start + st["t_rel"]
-        sth, cth, sph, cph = np.sin(th), np.cos(th), np.sin(phis), np.cos(phis)
-        e_r = np.stack([sth * cph, sth * sph, cth], axis=1)
-        e_t = np.stack([cth * cph, cth * sph, -sth], axis=1)
-        e_p = np.stack([-sph, cph, np.zeros_like(th)], axis=1)
-        r = st["r"][:, None]
-        arrays["position"].append(r * e_r)
-        arrays["velocity"].append(
-            st["r_dot"][:, None] * e_r
-            + (r * st["theta_dot"][:, None]) * e_t
-            + (r * sth[:, None] * st["phi_dot"][:, None]) * e_p
-        )
-        arrays["normal"].append(
-            cos_a * e_r + st["n_theta"][:, None] * e_t + st["n_phi"][:, None] * e_p
-        )
-        arrays["time"].append(t)
-        arrays["theta"].append(th)
-        arrays["phi"].append(phis)
-        arrays["stage"].append(np.full(th.size, i))
-        phi = float(phis[-1])
-        # the next stage starts when this one ends (Eq 22): its last sample is the full integral
-        t_start = float(t[-1])
-
-    cat = {k: np.concatenate(v) for k, v in arrays.items()}
-    normal = cat["normal"] / np.linalg.norm(cat["normal"], axis=1, keepdims=True)
-    return {
-        "schema": TRAJECTORY_SCHEMA,
-        "source": "sail_nlp.semi_analytic",
-        "mu": mu,
-        "beta": beta,
-        "theta_end": float(edges[-1]),
-        "time": cat["time"].tolist(),
-        "position": cat["position"].tolist(),
-        "velocity": cat["velocity"].tolist(),
-        "sail_normal": normal.tolist(),
-        "stage": cat["stage"].astype(int).tolist(),
-        "theta": cat["theta"].tolist(),
-        "phi": cat["phi"].tolist(),
-        "control_law": _control_law_record(problem, layout, controls, edges, cone),
-        "surface": _surface_record(problem, edges),
-        "_phi_at_stage_starts_deg": phi_at_starts,
-    }
-
-
-class TrajectoryDoesNotExist(Exception):
-    """theta_dot^2 <= 0 somewhere in a stage (Eq 9): the semi-analytic trajectory ends there."""
-
-    def __init__(self, stage: int, theta_deg: float) -> None:
-        self.stage = stage
-        self.theta_deg = theta_deg
-        super().__init__(
-            f"theta_dot^2 <= 0 from theta = {theta_deg:.4f} deg in stage {stage} (Eq 9), between "
-            "the quadrature nodes: the trajectory does not exist up to the stage end, so Eq 12 "
-            "has no real value there."
-        )
-
-
-def _does_not_exist(result: EvaluationResult, exc: TrajectoryDoesNotExist) -> EvaluationResult:
-    from dataclasses import replace
-
-    return replace(
-        result,
-        success=False,
-        status="Trajectory_Does_Not_Exist",
-        message=str(exc),
-        flight_time_days=float("nan"),
-    )
-
-
-def _sample_angles(
-    lo: float, hi: float, minimum: int, max_step: float, phi_of: Any, time_radius_of: Any, mu: float
-) -> np.ndarray:
-    """Polar angles of the samples of one stage.
-
-    At least ``minimum`` samples, and no step larger than ``max_step`` in the combined angle
-    ``sqrt(d theta^2 + d phi^2 + (n d t)^2)``: near the pole the sail circles fast (Eq 5 behaves
-    like ``1/theta^2``), so samples uniform in theta would skip whole turns; and close to the Sun
-    the local mean motion ``n = sqrt(mu / r^3)`` sets the time scale that finite differences of
-    the samples (the verifier's) must resolve.
-    """
-    fine = np.exp(np.linspace(math.log(lo), math.log(hi), 4001))
-    fine[0], fine[-1] = lo, hi
-    phis = phi_of(fine)
-    t, r = time_radius_of(fine)
-    mean_motion = np.sqrt(mu / r**3)
-    d_orbit = 0.5 * (mean_motion[1:] + mean_motion[:-1]) * np.diff(t)
-    step = np.sqrt(np.diff(fine) ** 2 + np.diff(phis) ** 2 + d_orbit**2)
-    u = np.concatenate([[0.0], np.cumsum(step)])
-    count = max(minimum, math.ceil(u[-1] / max_step) + 1)
-    th = np.interp(np.linspace(0.0, u[-1], count), u, fine)
-    th[0], th[-1] = lo, hi
-    return th
-
-
-def _control_law_record(
-    problem: Problem, layout: Layout, controls: list[Any], edges: np.ndarray, cone: float
-) -> dict[str, Any]:
-    stages = []
-    rule = layout.rule
-    for i, ctl in enumerate(controls):
-        rec: dict[str, Any] = {
-            "theta_start_deg": math.degrees(edges[i]),
-            "theta_end_deg": math.degrees(edges[i + 1]),
-        }
-        if layout.law == "periodic":
-            rec["k"] = float(ctl)
-        elif layout.law == "constant_clock":
-            rec["clock_angle_deg"] = math.degrees(float(ctl))
-        else:
-            x = np.linspace(-1.0, 1.0, 101)
-            rec["theta_deg"] = np.degrees(
-                edges[i] + (x + 1.0) * (edges[i + 1] - edges[i]) / 2.0
-            ).tolist()
-            v = np.clip(rule.interpolation_matrix(x) @ ctl, -1.0, 1.0)
-            rec["n_theta"] = (math.sin(cone) * v).tolist()
-        stages.append(rec)
-    law = {"periodic": "periodic", "constant_clock": "constant_clock", "free": "tabulated"}[
-        layout.law
-    ]
-    return {"type": law, "cone_angle_deg": math.degrees(cone), "stages": stages}
-
-
-def _surface_record(problem: Problem, edges: np.ndarray) -> dict[str, Any]:
-    desc = problem.surface.describe()
-    if desc["type"] in ("sphere", "cylinder"):
-        return desc
-    th = np.linspace(edges[0], edges[-1], 401)
-    r = np.asarray(problem.surface.radius(th), dtype=float).ravel()
-    return {"type": "tabulated", "theta": th.tolist(), "r": r.tolist(), "expression": desc}
