@@ -233,7 +233,7 @@ class Kill:
     whole: bool  # the whole `dask worker` session was killed, not only its worker process
     killed_worker_pid: int  # pid of its worker process (the `worker` column's pid)
     running: list[str]  # point keys the killed worker was executing just before the kill
-    held: int  # tasks the scheduler had given it (executing or waiting in its queue)
+    held: list[str]  # point keys the scheduler had given it (executing or queued there)
 
 
 def _victim(out: Path, cluster: Cluster) -> tuple[int, int]:
@@ -247,14 +247,18 @@ def _victim(out: Path, cluster: Cluster) -> tuple[int, int]:
     return group, pid
 
 
-def _tasks_of(client: Any, pid: int) -> tuple[list[str], int]:
-    """Point keys executing on the worker process ``pid`` and the tasks assigned to it."""
+def _point_key(task_key: object) -> str:
+    # task keys are sail-sweep-TOKEN-POINTKEY-NONCE (sail_nlp.app.sweep._DaskBackend.submit)
+    return str(task_key).split("-")[3]
+
+
+def _tasks_of(client: Any, pid: int) -> tuple[list[str], list[str]]:
+    """Point keys executing on the worker process ``pid`` and all the points assigned to it."""
     pids = client.run(os.getpid)  # {worker address: pid}, run in each worker's event loop
     addr = next(a for a, p in pids.items() if p == pid)
     executing = client.call_stack().get(addr, {})
-    held = len(client.processing(workers=[addr]).get(addr, ()))
-    # task keys are sail-sweep-TOKEN-POINTKEY-NONCE (sail_nlp.app.sweep._DaskBackend.submit)
-    return sorted(str(k).split("-")[3] for k in executing), held
+    held = {*executing, *client.processing(workers=[addr]).get(addr, ())}
+    return sorted(map(_point_key, executing)), sorted(map(_point_key, held))
 
 
 def run_with_kill(
@@ -380,7 +384,7 @@ def _table(res: dict[str, Any], cmp: dict[str, Any], dist: list[dict[str, str]])
         f"after row | {kill.rows_at_kill} "
         f"(at {kill.kill_at_s:.1f} s) |",
         f"| killed worker was executing / held | {', '.join(kill.running) or 'nothing'} / "
-        f"{kill.held} tasks |",
+        f"{len(kill.held)} points |",
         f"| rows after the kill, by | {len(after)}, {', '.join(by_worker) or '-'} |",
         f"| statuses | {sorted({r['status'] for r in dist})} |",
         f"| sweep exit code | {kill.exit_code} |",

@@ -68,11 +68,12 @@ def test_the_kill_landed_mid_sweep_and_mid_point(run: tuple[ModuleType, dict[str
     before, after = rows[: kill.rows_at_kill], rows[kill.rows_at_kill :]
     assert any(r["worker"].endswith(victim) for r in before)  # it had done work
     assert after and not any(r["worker"].endswith(victim) for r in after)
-    # the point it was solving was solved again by the survivor
+    # the points it held (solving or queued) and had not finished were solved by the survivor
+    # (one of them may have finished in the milliseconds between the look and the kill)
     by_key = {r["point_key"]: r for r in rows}
-    for key in kill.running:
-        assert by_key[key]["status"] == "Solve_Succeeded"
-        assert not by_key[key]["worker"].endswith(victim)
+    moved = [k for k in kill.held if not by_key[k]["worker"].endswith(victim)]
+    assert moved and all(by_key[k]["status"] == "Solve_Succeeded" for k in kill.held)
+    assert all(by_key[k] in before for k in kill.held if k not in moved)
 
 
 def test_rows_equal_the_local_run(run: tuple[ModuleType, dict[str, Any]]) -> None:
