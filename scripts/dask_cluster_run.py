@@ -248,7 +248,7 @@ def _victim(out: Path, cluster: Cluster) -> tuple[int, int]:
 
 
 def _point_key(task_key: object) -> str:
-    # task keys are sail-sweep-TOKEN-POINTKEY-NONCE (sail_nlp.app.sweep._DaskBackend.submit)
+    # task keys are sail-sweep-TOKEN-POINTKEY-NONCE (sail_nlp.app.sweep.backends.DaskBackend.submit)
     return str(task_key).split("-")[3]
 
 
