@@ -1,13 +1,16 @@
 """Reading the files a user gives: TOML problem files, JSON trajectories, text.
 
 Reading is here (the lowest layer, so any parser may use it); writing is only in
-:mod:`sail_nlp.app.io`. A missing, unreadable or malformed file is an :class:`InputError`.
+:mod:`sail_nlp.app.io`. A missing, unreadable, malformed or absurd file is an
+:class:`InputError`, never a traceback: bytes that are not UTF-8, nesting deeper than
+:data:`MAX_NESTING`, a JSON integer beyond the range of a float, a file larger than its limit.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -18,41 +21,115 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 
 from sail_nlp.inputs.errors import InputError
 
+#: Deepest nesting of arrays/tables accepted in an input file (the deepest sail_nlp writes is 4:
+#: a trajectory's stages -> positions -> xyz); deeper is refused before Python's recursion limit.
+MAX_NESTING = 64
+#: Largest problem (TOML) file, bytes: problem files are a few kB.
+MAX_TOML_BYTES = 16 * 2**20
+#: Largest trajectory (JSON) or other text file, bytes (a dense trajectory of 10^6 samples is
+#: ~0.5 GB).
+MAX_TEXT_BYTES = 2**30
+#: Longest integer literal in a JSON file: beyond ~309 digits it does not fit a float.
+_MAX_INT_DIGITS = len(str(int(sys.float_info.max)))
 
-def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """Read a TOML file; a missing or malformed file is an :class:`InputError`."""
-    p = Path(path)
+
+class _TooLarge(ValueError):
+    """A JSON integer beyond the range of a float (raised from the decoder's hook)."""
+
+
+def _read_bytes(p: Path, limit: int) -> bytes:
     try:
-        with p.open("rb") as fh:
-            return tomllib.load(fh)
+        size = p.stat().st_size
+        if size > limit:
+            raise InputError(str(p), "", f"file too large ({size} bytes; the limit is {limit})")
+        return p.read_bytes()
     except FileNotFoundError:
         raise InputError(str(p), "", "file not found") from None
+    except OSError as exc:
+        raise InputError(str(p), "", f"cannot be read ({exc.strerror or exc})") from None
+
+
+def _decode(p: Path, data: bytes) -> str:
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        byte = data[exc.start]
+        raise InputError(
+            str(p), "", f"not UTF-8 text (byte 0x{byte:02x} at offset {exc.start})"
+        ) from None
+
+
+def _nesting_error(p: Path, data: Any) -> InputError | None:
+    """An error if ``data`` nests deeper than :data:`MAX_NESTING` (walked without recursion)."""
+    stack = [(data, 0)]
+    while stack:
+        item, depth = stack.pop()
+        if isinstance(item, dict):
+            children: Any = item.values()
+        elif isinstance(item, list):
+            children = item
+        else:
+            continue
+        if depth >= MAX_NESTING:
+            return InputError(str(p), "", f"nested too deeply (the limit is {MAX_NESTING} levels)")
+        # only containers are pushed: a trajectory's millions of numbers are skipped quickly
+        stack.extend((c, depth + 1) for c in children if isinstance(c, (dict, list)))
+    return None
+
+
+def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """Read a TOML file; a missing, malformed or absurd file is an :class:`InputError`."""
+    p = Path(path)
+    text = _decode(p, _read_bytes(p, MAX_TOML_BYTES))
+    try:
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(str(p), "", f"not valid TOML ({exc})") from None
-    except OSError as exc:
-        raise InputError(str(p), "", f"cannot be read ({exc.strerror})") from None
+    except RecursionError:
+        raise InputError(
+            str(p), "", f"nested too deeply (the limit is {MAX_NESTING} levels)"
+        ) from None
+    except ValueError as exc:  # an integer of more than sys.get_int_max_str_digits() digits
+        raise InputError(str(p), "", f"not valid TOML ({exc})") from None
+    error = _nesting_error(p, data)
+    if error is not None:
+        raise error
+    return data
+
+
+def _json_int(text: str) -> int | float:
+    if len(text.lstrip("-")) > _MAX_INT_DIGITS or abs(int(text)) > sys.float_info.max:
+        raise _TooLarge(f"integer of {len(text.lstrip('-'))} digits")
+    return int(text)
 
 
 def read_json(path: str | os.PathLike[str]) -> Any:
-    """Read a JSON file; a missing or malformed file is an :class:`InputError`."""
+    """Read a JSON file; a missing, malformed or absurd file is an :class:`InputError`.
+
+    Integers beyond the range of a float (about 1.8e308) are refused: every number of a
+    trajectory is used as a float.
+    """
     p = Path(path)
+    text = _decode(p, _read_bytes(p, MAX_TEXT_BYTES))
     try:
-        with p.open("r", encoding="utf-8") as fh:
-            return json.load(fh)
-    except FileNotFoundError:
-        raise InputError(str(p), "", "file not found") from None
+        data = json.loads(text, parse_int=_json_int)
     except json.JSONDecodeError as exc:
         raise InputError(str(p), "", f"not valid JSON ({exc})") from None
-    except OSError as exc:
-        raise InputError(str(p), "", f"cannot be read ({exc.strerror})") from None
+    except _TooLarge as exc:
+        raise InputError(
+            str(p), "", f"number too large ({exc}; beyond the range of a float)"
+        ) from None
+    except RecursionError:
+        raise InputError(
+            str(p), "", f"nested too deeply (the limit is {MAX_NESTING} levels)"
+        ) from None
+    error = _nesting_error(p, data)
+    if error is not None:
+        raise error
+    return data
 
 
 def read_text(path: str | os.PathLike[str]) -> str:
-    """Read a UTF-8 text file; a missing or unreadable file is an :class:`InputError`."""
+    """Read a UTF-8 text file; a missing, unreadable or non-UTF-8 file is an :class:`InputError`."""
     p = Path(path)
-    try:
-        return p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(str(p), "", "file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(str(p), "", f"cannot be read ({exc})") from None
+    return _decode(p, _read_bytes(p, MAX_TEXT_BYTES))
