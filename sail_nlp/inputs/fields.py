@@ -15,6 +15,34 @@ from typing import Any
 
 from sail_nlp.inputs.errors import InputError
 
+#: Integers with more digits than this are shown abbreviated in messages (one readable line).
+_SHOWN_DIGITS = 20
+
+
+def show(value: Any) -> str:
+    """``repr(value)``, with a huge integer abbreviated (``a 400-digit integer``)."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 64:
+        try:
+            digits = str(len(str(abs(value))))
+        except ValueError:  # more digits than sys.get_int_max_str_digits() allows to print
+            digits = f"~{int(value.bit_length() * math.log10(2)) + 1}"
+        if not digits.isdigit() or int(digits) > _SHOWN_DIGITS:
+            return f"a {digits}-digit integer"
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def as_float(value: Any) -> float | None:
+    """``float(value)`` for a real number, None if it is beyond the range of a float.
+
+    A TOML integer can be arbitrarily long (``beta = 1000...0``), so ``float()`` of it may raise
+    OverflowError; this reports it instead.
+    """
+    try:
+        return float(value)
+    except OverflowError:
+        return None
+
 
 class Table:
     """Typed, key-checked access to one table of an input file.
@@ -74,19 +102,21 @@ class Table:
 
     def _check_number(self, name: str, value: Any, **limits: float | None) -> float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(name, f"must be a number, got {value!r}")
-        v = float(value)
+            raise self.error(name, f"must be a number, got {show(value)}")
+        v = as_float(value)
+        if v is None:
+            raise self.error(name, f"too large: {show(value)} is beyond the range of a float")
         if not math.isfinite(v):
-            raise self.error(name, f"must be finite, got {value!r}")
+            raise self.error(name, f"must be finite, got {show(value)}")
         gt, ge, lt, le = limits.get("gt"), limits.get("ge"), limits.get("lt"), limits.get("le")
         if gt is not None and not v > gt:
-            raise self.error(name, f"must be > {gt:g}, got {value!r}")
+            raise self.error(name, f"must be > {gt:g}, got {show(value)}")
         if ge is not None and not v >= ge:
-            raise self.error(name, f"must be >= {ge:g}, got {value!r}")
+            raise self.error(name, f"must be >= {ge:g}, got {show(value)}")
         if lt is not None and not v < lt:
-            raise self.error(name, f"must be < {lt:g}, got {value!r}")
+            raise self.error(name, f"must be < {lt:g}, got {show(value)}")
         if le is not None and not v <= le:
-            raise self.error(name, f"must be <= {le:g}, got {value!r}")
+            raise self.error(name, f"must be <= {le:g}, got {show(value)}")
         return v
 
     def numbers(self, name: str, default: tuple[float, ...] | None = None) -> tuple[float, ...]:
@@ -101,26 +131,41 @@ class Table:
         out = []
         for i, item in enumerate(items):
             if isinstance(item, bool) or not isinstance(item, (int, float)):
-                raise self.error(name, f"item {i} must be a number, got {item!r}")
-            if not math.isfinite(float(item)):
-                raise self.error(name, f"item {i} must be finite, got {item!r}")
-            out.append(float(item))
+                raise self.error(name, f"item {i} must be a number, got {show(item)}")
+            v = as_float(item)
+            if v is None:
+                raise self.error(name, f"item {i} too large: {show(item)} is beyond a float")
+            if not math.isfinite(v):
+                raise self.error(name, f"item {i} must be finite, got {show(item)}")
+            out.append(v)
         return tuple(out)
 
-    def integer(self, name: str, default: int, *, ge: int | None = None) -> int:
+    def integer(
+        self,
+        name: str,
+        default: int,
+        *,
+        ge: int | None = None,
+        le: int | None = None,
+        limit: str = "",
+    ) -> int:
+        """An integer in ``[ge, le]``; ``limit`` says why ``le`` (appended to its message)."""
         self.used.add(name)
         value = self.raw.get(name, default)
         if isinstance(value, bool) or not isinstance(value, int):
-            raise self.error(name, f"must be an integer, got {value!r}")
+            raise self.error(name, f"must be an integer, got {show(value)}")
         if ge is not None and value < ge:
-            raise self.error(name, f"must be >= {ge}, got {value!r}")
+            raise self.error(name, f"must be >= {ge}, got {show(value)}")
+        if le is not None and value > le:
+            why = f" ({limit})" if limit else ""
+            raise self.error(name, f"must be <= {le}{why}, got {show(value)}")
         return int(value)
 
     def boolean(self, name: str, default: bool) -> bool:
         self.used.add(name)
         value = self.raw.get(name, default)
         if not isinstance(value, bool):
-            raise self.error(name, f"must be true or false, got {value!r}")
+            raise self.error(name, f"must be true or false, got {show(value)}")
         return value
 
     def string(self, name: str, default: str | None = None, choices: tuple[str, ...] = ()) -> str:
@@ -131,11 +176,11 @@ class Table:
             return default
         value = self.raw[name]
         if not isinstance(value, str):
-            raise self.error(name, f"must be a string, got {value!r}")
+            raise self.error(name, f"must be a string, got {show(value)}")
         if choices and value not in choices:
             hint = difflib.get_close_matches(value, choices, n=1)
             extra = f" (did you mean {hint[0]!r}?)" if hint else ""
-            raise self.error(name, f"must be one of {', '.join(choices)}; got {value!r}{extra}")
+            raise self.error(name, f"must be one of {', '.join(choices)}; got {show(value)}{extra}")
         return value
 
     def done(self, allowed_extra: tuple[str, ...] = ()) -> None:
