@@ -3,7 +3,10 @@
 The expression is parsed with :mod:`ast` and only a whitelist of nodes is translated:
 numbers, the variable ``theta`` (radians), named parameters, ``pi``, ``+ - * / **``, unary minus,
 and a fixed set of functions. Anything else (attributes, subscripts, comprehensions, other
-names or calls) is rejected with an :class:`~sail_nlp.inputs.errors.InputError`.
+names or calls) is rejected with an :class:`~sail_nlp.inputs.errors.InputError`, and so is an
+expression too long, too large or too deeply nested (:data:`MAX_CHARS`, :data:`MAX_NODES`,
+:data:`MAX_DEPTH`) or a constant sub-expression that is not a finite real number (``9**9**9``,
+``1/0``, ``(-8)**(1/3)``).
 """
 
 from __future__ import annotations
@@ -36,6 +39,11 @@ _FUNCTIONS: dict[str, Callable[[Any], Any]] = {
     "abs": ca.fabs,
 }
 _CONSTANTS = {"pi": math.pi}
+#: Limits on a surface expression, checked before it is built (a real surface such as the
+#: displaced sphere of Eq 17 is ~50 characters, ~30 nodes, nesting depth ~8).
+MAX_CHARS = 2000
+MAX_NODES = 500
+MAX_DEPTH = 50
 _BINOPS: dict[type, Callable[[Any, Any], Any]] = {
     ast.Add: lambda a, b: a + b,
     ast.Sub: lambda a, b: a - b,
@@ -71,10 +79,7 @@ def parse_expression(
     callable
         ``f(theta)`` building the CasADi expression (works for SX, MX and DM arguments).
     """
-    try:
-        tree = ast.parse(text.strip(), mode="eval")
-    except SyntaxError as exc:
-        raise InputError(source, key, f"cannot parse expression {text!r} ({exc.msg})") from None
+    tree = _parse_bounded(text, source, key)
 
     for name in parameters:
         if name == variable or name in _FUNCTIONS or name in _CONSTANTS:
@@ -85,7 +90,10 @@ def parse_expression(
             check(node.body)
         elif isinstance(node, ast.BinOp):
             if type(node.op) not in _BINOPS:
-                raise InputError(source, key, f"operator {type(node.op).__name__} is not allowed")
+                hint = " (use ** for powers)" if isinstance(node.op, ast.BitXor) else ""
+                raise InputError(
+                    source, key, f"operator {type(node.op).__name__} is not allowed{hint}"
+                )
             check(node.left)
             check(node.right)
         elif isinstance(node, ast.UnaryOp):
@@ -95,6 +103,8 @@ def parse_expression(
         elif isinstance(node, ast.Constant):
             if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
                 raise InputError(source, key, f"constant {node.value!r} is not a number")
+            if not math.isfinite(_as_float(node.value)):
+                raise InputError(source, key, f"constant {_snippet(node)} is too large")
         elif isinstance(node, ast.Name):
             if node.id not in (variable, *parameters, *_CONSTANTS):
                 raise InputError(
@@ -125,12 +135,15 @@ def parse_expression(
         if isinstance(node, ast.Expression):
             return build(node.body, x)
         if isinstance(node, ast.BinOp):
-            return _BINOPS[type(node.op)](build(node.left, x), build(node.right, x))
+            left, right = build(node.left, x), build(node.right, x)
+            if isinstance(left, float) and isinstance(right, float):
+                return _fold(node, lambda: _BINOPS[type(node.op)](left, right), source, key)
+            return _BINOPS[type(node.op)](left, right)
         if isinstance(node, ast.UnaryOp):
             v = build(node.operand, x)
             return -v if isinstance(node.op, ast.USub) else v
         if isinstance(node, ast.Constant):
-            return float(node.value)
+            return _as_float(node.value)
         if isinstance(node, ast.Name):
             if node.id == variable:
                 return x
@@ -138,7 +151,77 @@ def parse_expression(
                 return _CONSTANTS[node.id]
             return float(parameters[node.id])
         if isinstance(node, ast.Call):
-            return _FUNCTIONS[node.func.id](build(node.args[0], x))  # type: ignore[union-attr]
+            fun = _FUNCTIONS[node.func.id]  # type: ignore[union-attr]
+            arg = build(node.args[0], x)
+            if isinstance(arg, float):
+                return _fold(node, lambda: float(fun(arg)), source, key)
+            return fun(arg)
         raise AssertionError("unreachable: node was checked")  # pragma: no cover
 
+    build(tree, ca.SX.sym(variable))  # fold the constants once, so their errors come now
     return lambda x: build(tree, x)
+
+
+def _parse_bounded(text: str, source: str, key: str) -> ast.Expression:
+    """Parse ``text``, refusing it up front if it is too long, too large or nested too deep."""
+    if len(text) > MAX_CHARS:
+        raise InputError(
+            source, key, f"expression too long ({len(text)} characters; the limit is {MAX_CHARS})"
+        )
+    try:
+        tree = ast.parse(text.strip(), mode="eval")
+    except SyntaxError as exc:
+        raise InputError(
+            source, key, f"cannot parse expression {_short(text)!r} ({exc.msg})"
+        ) from None
+    except (ValueError, RecursionError, MemoryError) as exc:  # null bytes, parser limits
+        raise InputError(source, key, f"cannot parse expression ({type(exc).__name__})") from None
+    # counted without recursion, before anything recurses over the tree
+    nodes, deepest, stack = 0, 0, [(tree.body, 1)]
+    while stack:
+        node, depth = stack.pop()
+        nodes += 1
+        deepest = max(deepest, depth)
+        children = ast.iter_child_nodes(node)
+        stack.extend((c, depth + 1) for c in children if isinstance(c, ast.expr))
+    if nodes > MAX_NODES:
+        raise InputError(
+            source, key, f"expression too large ({nodes} nodes; the limit is {MAX_NODES})"
+        )
+    if deepest > MAX_DEPTH:
+        raise InputError(
+            source,
+            key,
+            f"expression nested too deeply ({deepest} levels; the limit is {MAX_DEPTH})",
+        )
+    return tree
+
+
+def _as_float(value: int | float) -> float:
+    try:
+        return float(value)
+    except OverflowError:  # an integer literal of more than ~309 digits
+        return math.inf
+
+
+def _short(text: str, limit: int = 60) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _snippet(node: ast.AST) -> str:
+    return _short(ast.unparse(node))
+
+
+def _fold(node: ast.AST, compute: Callable[[], Any], source: str, key: str) -> float:
+    """A constant sub-expression, computed safely: it must be a finite real number."""
+    try:
+        value = compute()
+    except OverflowError:
+        raise InputError(source, key, f"constant {_snippet(node)} overflows") from None
+    except ZeroDivisionError:
+        raise InputError(source, key, f"constant {_snippet(node)} divides by zero") from None
+    if isinstance(value, complex):
+        raise InputError(source, key, f"constant {_snippet(node)} is not a real number")
+    if not math.isfinite(value):
+        raise InputError(source, key, f"constant {_snippet(node)} is not finite ({value})")
+    return float(value)
