@@ -13,15 +13,19 @@ from __future__ import annotations
 
 import copy
 import difflib
+import functools
 import itertools
 import math
+import os
+import re
+import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from sail_nlp.constants import MU_SUN
 from sail_nlp.inputs.errors import InputError
-from sail_nlp.inputs.fields import Table
+from sail_nlp.inputs.fields import Table, as_float, show
 from sail_nlp.surface.surfaces import Cylinder, DisplacedSphere, ExpressionSurface, Surface
 
 CONTROL_LAWS = ("periodic", "constant_clock", "free")
@@ -41,6 +45,37 @@ DEFAULT_IPOPT_OPTIONS: dict[str, Any] = {
 
 
 _Table = Table  # the problem file's tables are read like every input's
+
+# --- Physical ranges and resource limits ------------------------------------------------------
+# Physical ranges refuse magnitudes no mission has (and that overflow downstream); resource
+# limits refuse sizes that would not fit this kind of machine (costs measured on the solar probe
+# problem, 2 cores, issue 11). Each is named in its error message.
+
+#: Lightness number: from 1e-6 (far below any sail flown: IKAROS ~1e-3) to 100.
+BETA_RANGE = (1e-6, 100.0)
+#: Gravitational parameter: 1e-15 (a few-km asteroid) to 1e6 solar masses, AU^3/day^2.
+MU_RANGE = (1e-15 * MU_SUN, 1e6 * MU_SUN)
+#: Largest surface size (sphere offset and radius, cylinder radius), AU: the outer Oort cloud.
+MAX_SIZE_AU = 1e5
+#: Smallest cylinder radius, AU: the Sun's radius (r >= rho on a cylinder).
+MIN_RHO_AU = 0.00465
+#: Stages of the control law (the paper flies 1 to 4).
+MAX_STAGES = 100
+#: Gauss-Legendre nodes: about 45 kB and 1 ms of solve per node (2 x 2000 nodes: 0.25 GB, 4 s).
+MAX_NODES_PER_STAGE = 2000
+MAX_NODES_TOTAL = 20_000
+#: One spectral element costs O(n^2): 400 nodes take 12 s and 0.36 GB to evaluate.
+MAX_NODES_PER_ELEMENT = 400
+#: Dense-trajectory samples: about 1.5 kB each (10^6: ~1.5 GB).
+MAX_SAMPLES_TOTAL = 1_000_000
+#: Smallest sampling step, deg: 0.01 deg already gives ~2.4e5 samples on the solar probe.
+MIN_MAX_STEP_DEG = 0.01
+#: Multi-start size (listed plus random starts; each start is one IPOPT solve).
+MAX_STARTS = 10_000
+#: The seed of the random starts is a 64-bit integer.
+MAX_SEED = 2**63 - 1
+#: IPOPT's integer options are C ints.
+_INT32 = (-(2**31), 2**31 - 1)
 
 
 # --- The specification dataclasses ----------------------------------------------------------
@@ -230,7 +265,7 @@ def parse_problem(raw: Mapping[str, Any], source: str) -> Problem:
     mission.done()
 
     constants = _Table(top.get("constants"), "constants", source)
-    mu = constants.number("mu_au3_per_day2", MU_SUN, gt=0.0)
+    mu = _in_range(constants, "mu_au3_per_day2", MU_SUN, MU_RANGE, "1e-15 to 1e6 solar masses")
     constants.done()
 
     sail = _parse_sail(_Table(top.get("sail"), "sail", source, required=True))
@@ -246,7 +281,10 @@ def parse_problem(raw: Mapping[str, Any], source: str) -> Problem:
     optimization = _parse_optimization(
         _Table(top.get("optimization"), "optimization", source), control, trajectory
     )
-    quadrature = _parse_quadrature(_Table(top.get("quadrature"), "quadrature", source))
+    _check_samples(_Table(top.get("trajectory"), "trajectory", source), trajectory, control.stages)
+    quadrature = _parse_quadrature(
+        _Table(top.get("quadrature"), "quadrature", source), control.stages
+    )
     solver_options = _parse_solver(_Table(top.get("solver"), "solver", source))
     verification = top.get("verification") or {}
     if not isinstance(verification, Mapping):
@@ -270,7 +308,7 @@ def parse_problem(raw: Mapping[str, Any], source: str) -> Problem:
 
 
 def _parse_sail(t: _Table) -> SailSpec:
-    beta = t.number("beta", gt=0.0)
+    beta = _in_range(t, "beta", None, BETA_RANGE, "far below any sail flown, to 100")
     cone = t.number("cone_angle_deg", gt=-90.0, lt=90.0)
     if cone == 0.0:
         raise t.error("cone_angle_deg", "must not be 0: with n_theta = 0 Eq 12 has no solution")
@@ -297,8 +335,20 @@ def _parse_trajectory(t: _Table) -> TrajectorySpec:
     if phi_ref == 0.0:
         raise t.error("phi_reference_deg", "must be > 0: Eq 5 diverges at the pole (NOTES)")
     phi0 = t.number("phi_start_deg", 0.0)
-    samples = t.integer("samples_per_stage", 200, ge=2)
+    samples = t.integer(
+        "samples_per_stage",
+        200,
+        ge=2,
+        le=MAX_SAMPLES_TOTAL,
+        limit="the sample limit: ~1.5 kB per sample",
+    )
     max_step = t.number("max_step_deg", 1.0, gt=0.0, le=90.0)
+    if max_step < MIN_MAX_STEP_DEG:
+        raise t.error(
+            "max_step_deg",
+            f"must be >= {MIN_MAX_STEP_DEG:g} (smaller steps give millions of samples), "
+            f"got {max_step:g}",
+        )
     t.done()
     return TrajectorySpec(th0, thf, phi_ref, phi0, samples, max_step)
 
@@ -307,12 +357,15 @@ def _parse_surface(t: _Table, traj: TrajectorySpec) -> Surface:
     kind = t.string("type", choices=("sphere", "cylinder", "expression"))
     surface: Surface
     if kind == "sphere":
-        a = t.number("a_au")
-        radius = t.number("radius_au", gt=0.0)
+        a = t.number("a_au", ge=-MAX_SIZE_AU, le=MAX_SIZE_AU)
+        radius = t.number("radius_au", gt=0.0, le=MAX_SIZE_AU)
         root = t.string("root", "upper", choices=("upper", "lower"))
         surface = DisplacedSphere(a=a, R=radius, root=root)  # type: ignore[arg-type]
     elif kind == "cylinder":
-        surface = Cylinder(rho=t.number("rho_au", gt=0.0))
+        rho = t.number("rho_au", gt=0.0, le=MAX_SIZE_AU)
+        if rho < MIN_RHO_AU:
+            raise t.error("rho_au", f"must be >= {MIN_RHO_AU} AU (the Sun's radius), got {rho:g}")
+        surface = Cylinder(rho=rho)
     else:
         expression = t.string("r_au")
         params = _Table(t.get("parameters"), t.key("parameters"), t.source)
@@ -333,7 +386,7 @@ def _parse_surface(t: _Table, traj: TrajectorySpec) -> Surface:
 
 def _parse_control(t: _Table, traj: TrajectorySpec) -> ControlSpec:
     law = t.string("law", choices=CONTROL_LAWS)
-    stages = t.integer("stages", 1, ge=1)
+    stages = t.integer("stages", 1, ge=1, le=MAX_STAGES, limit="the stage limit")
     if law in ("periodic", "free"):
         lo = t.number("k_min", 0.1)
         hi = t.number("k_max", 3.0)
@@ -394,12 +447,20 @@ def _parse_optimization(t: _Table, control: ControlSpec, traj: TrajectorySpec) -
         )
     q_min = t.number("min_d_over_g", 1e-6, gt=0.0)
     lrl = t.boolean("require_lrl_nonnegative", False)
-    random_starts = t.integer("random_starts", 0, ge=0)
-    seed = t.integer("seed", 0, ge=0)
+    random_starts = t.integer(
+        "random_starts", 0, ge=0, le=MAX_STARTS, limit="the start limit: one IPOPT solve each"
+    )
+    seed = t.integer("seed", 0, ge=0, le=MAX_SEED, limit="a 64-bit seed")
     starts = []
     raw_starts = t.get("start", [])
     if not isinstance(raw_starts, list):
         raise t.error("start", "must be an array of tables ([[optimization.start]])")
+    if len(raw_starts) + random_starts > MAX_STARTS:
+        raise t.error(
+            "start",
+            f"{len(raw_starts)} listed + {random_starts} random starts exceed the limit of "
+            f"{MAX_STARTS} (each start is one IPOPT solve)",
+        )
     for i, item in enumerate(raw_starts):
         st = _Table(item, f"{t.key('start')}[{i}]", t.source)
         pname = "k" if control.law in ("periodic", "free") else "clock_angle_deg"
@@ -422,42 +483,227 @@ def _parse_optimization(t: _Table, control: ControlSpec, traj: TrajectorySpec) -
     return OptimizationSpec(width, tmin, tmax, q_min, lrl, tuple(starts), random_starts, seed)
 
 
-def _parse_quadrature(t: _Table) -> QuadratureSpec:
-    n = t.integer("nodes_per_stage", 40, ge=4)
+def _parse_quadrature(t: _Table, stages: int) -> QuadratureSpec:
+    n = t.integer(
+        "nodes_per_stage", 40, ge=4, le=MAX_NODES_PER_STAGE, limit="the node limit: ~45 kB per node"
+    )
+    if stages * n > MAX_NODES_TOTAL:
+        raise t.error(
+            "nodes_per_stage",
+            f"{stages} stages x {n} nodes = {stages * n} nodes exceed the limit of "
+            f"{MAX_NODES_TOTAL} (about 45 kB each)",
+        )
     est = t.boolean("error_estimate", True)
-    per_element = t.integer("nodes_per_element", 40, ge=2)
+    per_element = t.integer(
+        "nodes_per_element",
+        40,
+        ge=2,
+        le=MAX_NODES_PER_ELEMENT,
+        limit="the element limit: its cost grows as n^2",
+    )
     t.done()
     return QuadratureSpec(n, est, per_element)
 
 
+def _in_range(
+    t: _Table, name: str, default: float | None, bounds: tuple[float, float], what: str
+) -> float:
+    """A number inside a physical range (``what`` names the range in the message)."""
+    value = t.number(name, default, gt=0.0)
+    lo, hi = bounds
+    if not lo <= value <= hi:
+        raise t.error(name, f"must be in [{lo:g}, {hi:g}] ({what}), got {value:g}")
+    return value
+
+
+def _check_samples(t: _Table, trajectory: TrajectorySpec, stages: int) -> None:
+    total = stages * trajectory.samples_per_stage
+    if total > MAX_SAMPLES_TOTAL:
+        raise t.error(
+            "samples_per_stage",
+            f"{stages} stages x {trajectory.samples_per_stage} samples = {total} exceed the "
+            f"limit of {MAX_SAMPLES_TOTAL} (about 1.5 kB per sample)",
+        )
+
+
 def _parse_solver(t: _Table) -> dict[str, Any]:
-    """IPOPT options: a few named keys, plus any IPOPT option under [solver.ipopt]."""
+    """IPOPT options: a few named keys, plus any IPOPT option under [solver.ipopt].
+
+    Every option is checked against the installed IPOPT's own list (:func:`ipopt_options`):
+    its name, its type (number, integer or string), its range and its choices.
+    """
     opts = dict(DEFAULT_IPOPT_OPTIONS)
-    named = {
-        "tol": ("ipopt.tol", "number"),
-        "max_iter": ("ipopt.max_iter", "int"),
-        "print_level": ("ipopt.print_level", "int"),
-        "linear_solver": ("ipopt.linear_solver", "str"),
-    }
-    for key, (opt, kind) in named.items():
+    named = {"tol": "number", "max_iter": "int", "print_level": "int", "linear_solver": "str"}
+    for key, kind in named.items():
         if t.has(key):
             if kind == "number":
-                opts[opt] = t.number(key, gt=0.0)
+                value: Any = t.number(key, gt=0.0)
             elif kind == "int":
-                opts[opt] = t.integer(key, 0, ge=0)
+                value = t.integer(key, 0, ge=0)
             else:
-                opts[opt] = t.string(key)
+                value = t.string(key)
+            opts[f"ipopt.{key}"] = _ipopt_value(t.source, t.key(key), key, value)
     extra = t.get("ipopt", {})
     if not isinstance(extra, Mapping):
         raise t.error("ipopt", "must be a table of IPOPT options")
     for key, value in extra.items():
+        where = f"{t.key('ipopt')}.{key}"
         if not isinstance(value, (int, float, str)) or isinstance(value, bool):
-            raise InputError(
-                t.source, f"solver.ipopt.{key}", f"must be a number or a string, got {value!r}"
-            )
-        opts[f"ipopt.{key}"] = value
+            raise InputError(t.source, where, f"must be a number or a string, got {show(value)}")
+        opts[f"ipopt.{key}"] = _ipopt_value(t.source, where, str(key), value)
     t.done()
     return opts
+
+
+# --- IPOPT's option list ----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class IpoptOption:
+    """One IPOPT option as IPOPT documents it: type, range (bound, strict) and string choices."""
+
+    kind: str  # "real", "integer" or "string"
+    lower: tuple[float, bool] | None = None
+    upper: tuple[float, bool] | None = None
+    #: Allowed strings (lower case); empty: any string.
+    choices: tuple[str, ...] = ()
+
+
+def _doc_number(text: str) -> float:
+    return float(re.sub(r"10<sup>([-+]?\d+)</sup>", r"1e\1", text))
+
+
+def _parse_option_block(block: str) -> tuple[str, IpoptOption] | None:
+    """One ``\\anchor OPT_name`` entry of IPOPT's doxygen option documentation."""
+    name = block.split(None, 1)[0]
+    kind = re.search(r"this (real|integer|string) option", block)
+    if kind is None:
+        return None
+    lower = upper = None
+    rng = re.search(r"The valid range for this \w+ option is (.*?) and its default", block, re.S)
+    if rng and rng.group(1).strip() != "unrestricted":
+        op = r"(<|&le;)"
+        m = re.fullmatch(
+            rf"(?:(\S+) {op} )?{re.escape(name)}(?: {op} (\S+))?", rng.group(1).strip()
+        )
+        if m is None:
+            return None
+        lower = (_doc_number(m.group(1)), m.group(2) == "<") if m.group(1) else None
+        upper = (_doc_number(m.group(4)), m.group(3) == "<") if m.group(4) else None
+    choices: tuple[str, ...] = ()
+    if "Possible values:" in block:
+        rest = block.split("Possible values:", 1)[1].split("</blockquote>")[0]
+        inline, _, items = rest.partition("\n")
+        found = inline.split(",") if inline.strip() else re.findall(r"^ - ([^:]+):", items, re.M)
+        choices = tuple(c.strip().lower() for c in found)
+        if "*" in choices:
+            choices = ()
+    return name, IpoptOption(kind.group(1), lower, upper, choices)
+
+
+@functools.cache
+def ipopt_options() -> Mapping[str, IpoptOption]:
+    """The installed IPOPT's options (name -> :class:`IpoptOption`), read once per process.
+
+    IPOPT prints its documented options (``print_options_documentation``) when it solves; a
+    one-variable NLP is solved with that output sent to a temporary ``output_file`` (deleted at
+    once), so nothing reaches stdout. Empty if the list cannot be obtained.
+    """
+    import casadi as ca
+
+    x = ca.SX.sym("x")
+    opts = {
+        "ipopt.print_options_documentation": "yes",
+        "ipopt.print_options_mode": "doxygen",
+        "ipopt.print_advanced_options": "yes",
+        "ipopt.print_level": 0,
+        "ipopt.file_print_level": 5,  # the documentation is written from level 3 on
+        "ipopt.max_iter": 0,
+        "ipopt.sb": "yes",
+        "print_time": False,
+    }
+    try:
+        with tempfile.TemporaryDirectory(prefix="sail_nlp-ipopt-") as folder:
+            path = os.path.join(folder, "options.txt")
+            solver = ca.nlpsol(
+                "options", "ipopt", {"x": x, "f": x**2}, {**opts, "ipopt.output_file": path}
+            )
+            solver(x0=1.0)
+            with open(path, encoding="utf-8", errors="replace") as fh:
+                text = fh.read()
+    except (OSError, RuntimeError):  # pragma: no cover - no IPOPT: IPOPT's own checks remain
+        return {}
+    entries = (_parse_option_block(b) for b in text.split("\\anchor OPT_")[1:])
+    return dict(e for e in entries if e is not None)
+
+
+def _ipopt_rejects(name: str, value: Any) -> str | None:
+    """For an undocumented name: None if IPOPT accepts the option, else casadi's reason."""
+    import casadi as ca
+
+    x = ca.SX.sym("x")
+    try:
+        ca.nlpsol(
+            "probe", "ipopt", {"x": x, "f": x**2}, {f"ipopt.{name}": value, "ipopt.sb": "yes"}
+        )
+    except RuntimeError as exc:
+        return str(exc).strip().splitlines()[-1]
+    return None
+
+
+def _ipopt_value(source: str, key: str, name: str, value: Any) -> Any:
+    """``value`` checked against IPOPT's option ``name`` (an :class:`InputError` at ``key``)."""
+    catalogue = ipopt_options()
+    option = catalogue.get(name)
+    if option is None:
+        if not catalogue or _ipopt_rejects(name, value) is None:
+            return value  # no list to check against, or an undocumented option IPOPT accepts
+        hint = difflib.get_close_matches(name, list(catalogue), n=1)
+        extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+        raise InputError(source, key, f"unknown IPOPT option{extra}")
+    if option.kind == "string":
+        if not isinstance(value, str):
+            raise InputError(source, key, f"must be a string (IPOPT option), got {show(value)}")
+        if option.choices and value.lower() not in option.choices:
+            hint = difflib.get_close_matches(value.lower(), option.choices, n=1)
+            extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+            allowed = ", ".join(option.choices)
+            raise InputError(source, key, f"must be one of {allowed}; got {value!r}{extra}")
+        return value
+    if option.kind == "integer":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise InputError(source, key, f"must be an integer (IPOPT option), got {show(value)}")
+        lo, hi = option.lower, option.upper
+        lower = (max(lo[0], _INT32[0]), lo[1]) if lo else (_INT32[0], False)
+        upper = (min(hi[0], _INT32[1]), hi[1]) if hi else (_INT32[1], False)
+        _check_ipopt_range(source, key, value, float(value), lower, upper)
+        return int(value)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise InputError(source, key, f"must be a number (IPOPT option), got {show(value)}")
+    v = as_float(value)
+    if v is None or not math.isfinite(v):
+        raise InputError(source, key, f"must be a finite number, got {show(value)}")
+    _check_ipopt_range(source, key, value, v, option.lower, option.upper)
+    return v
+
+
+def _check_ipopt_range(
+    source: str,
+    key: str,
+    value: Any,
+    v: float,
+    lower: tuple[float, bool] | None,
+    upper: tuple[float, bool] | None,
+) -> None:
+    def bound(b: float) -> str:
+        return str(int(b)) if float(b).is_integer() and abs(b) < 1e15 else f"{b:g}"
+
+    if lower is not None and not (v > lower[0] if lower[1] else v >= lower[0]):
+        op = ">" if lower[1] else ">="
+        raise InputError(source, key, f"must be {op} {bound(lower[0])} (IPOPT), got {show(value)}")
+    if upper is not None and not (v < upper[0] if upper[1] else v <= upper[0]):
+        op = "<" if upper[1] else "<="
+        raise InputError(source, key, f"must be {op} {bound(upper[0])} (IPOPT), got {show(value)}")
 
 
 __all__ = [
