@@ -107,6 +107,21 @@ def test_nesting_limit_is_exact(tmp_path: Path) -> None:
         read_json(path)
 
 
+def test_nesting_ignores_brackets_inside_strings(tmp_path: Path) -> None:
+    limit = files.MAX_NESTING
+    path = tmp_path / "t.json"
+    # brackets, escaped quotes and backslashes inside strings are not nesting
+    tricky = ["[" * 100, '\\"[[', "\\\\", "\u00b0{{{"]
+    path.write_text(json.dumps({"s": tricky, "deep": json.loads("[" * 10 + "]" * 10)}))
+    assert read_json(path)["s"] == tricky
+    deep: list = []
+    for _ in range(limit):
+        deep = [tricky[1], deep]  # limit + 1 levels with the outer list
+    path.write_text(json.dumps(deep))
+    with pytest.raises(InputError, match="nested too deeply"):
+        read_json(path)
+
+
 def test_deeply_nested_toml_is_refused(tmp_path: Path) -> None:
     # tomllib recurses per level: 5000 levels was a RecursionError
     path = tmp_path / "p.toml"
@@ -311,9 +326,8 @@ def test_good_ipopt_options_pass_through(tmp_path: Path) -> None:
          ("trajectory.max_step_deg", ">= 0.01")),
         ("random_starts = 3", "random_starts = 1000000000",
          ("optimization.random_starts", "<= 10000")),
-        ("stages = 1 ", "stages = 10000000 ", ("control.stages", "<= 100")),
     ],
-    ids=["nodes", "nodes_per_element", "samples", "max_step", "random_starts", "stages"],
+    ids=["nodes", "nodes_per_element", "samples", "max_step", "random_starts"],
 )  # fmt: skip
 def test_sizes_beyond_the_limits_are_refused_up_front(
     tmp_path: Path,
@@ -323,6 +337,13 @@ def test_sizes_beyond_the_limits_are_refused_up_front(
     needles: tuple[str, ...],
 ) -> None:
     _validate_refuses(tmp_path, _edit(old, new), capsys, *needles)
+
+
+def test_stage_count_is_limited(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # with tiny stages 10^7 of them fit in 80 deg: only the stage limit refuses them
+    text = _edit("stages = 1 ", "stages = 10000000 ")
+    text = _edit("min_stage_width_deg = 1.0", "min_stage_width_deg = 1e-6", text)
+    _validate_refuses(tmp_path, text, capsys, "control.stages", "<= 100")
 
 
 def test_limits_on_totals_name_the_product(

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -21,8 +22,8 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 
 from sail_nlp.inputs.errors import InputError
 
-#: Deepest nesting of arrays/tables accepted in an input file (the deepest sail_nlp writes is 4:
-#: a trajectory's stages -> positions -> xyz); deeper is refused before Python's recursion limit.
+#: Deepest nesting of arrays/tables accepted in an input file (a solution.json that sail_nlp
+#: writes nests 5 deep); deeper is refused, well before Python's recursion limit.
 MAX_NESTING = 64
 #: Largest problem (TOML) file, bytes: problem files are a few kB.
 MAX_TOML_BYTES = 16 * 2**20
@@ -59,22 +60,46 @@ def _decode(p: Path, data: bytes) -> str:
         ) from None
 
 
+_SCALARS = frozenset({str, int, float, bool, type(None)})
+
+
 def _nesting_error(p: Path, data: Any) -> InputError | None:
     """An error if ``data`` nests deeper than :data:`MAX_NESTING` (walked without recursion)."""
-    stack = [(data, 0)]
+    if not isinstance(data, (dict, list)):
+        return None
+    stack: list[tuple[Any, int]] = [(data, 0)]
     while stack:
         item, depth = stack.pop()
-        if isinstance(item, dict):
-            children: Any = item.values()
-        elif isinstance(item, list):
-            children = item
-        else:
-            continue
         if depth >= MAX_NESTING:
             return InputError(str(p), "", f"nested too deeply (the limit is {MAX_NESTING} levels)")
-        # only containers are pushed: a trajectory's millions of numbers are skipped quickly
-        stack.extend((c, depth + 1) for c in children if isinstance(c, (dict, list)))
+        children = item.values() if isinstance(item, dict) else item
+        # a list of numbers (most of a trajectory) is passed over in C, element by element
+        if not _SCALARS.issuperset(map(type, children)):
+            stack.extend((c, depth + 1) for c in children if isinstance(c, (dict, list)))
     return None
+
+
+_STRUCTURE = b'[]{}"'
+_NOT_STRUCTURE = bytes(b for b in range(256) if b not in _STRUCTURE)
+_BRACES_AS_BRACKETS = bytes.maketrans(b"{}", b"[]")
+
+
+def _json_too_deep(data: bytes) -> bool:
+    """Whether valid JSON ``data`` nests deeper than :data:`MAX_NESTING`, from its text alone.
+
+    Only C-speed byte operations (a trajectory can be hundreds of MB): drop escaped backslashes
+    and quotes, keep only brackets and quotes, drop the strings, then strip the innermost
+    ``[]`` pairs once per level.
+    """
+    if b"\\" in data:  # pairs left to right, as the JSON lexer reads them
+        data = data.replace(b"\\\\", b"").replace(b'\\"', b"")
+    skeleton = re.sub(rb'"[^"]*"', b"", data.translate(None, _NOT_STRUCTURE))
+    skeleton = skeleton.translate(_BRACES_AS_BRACKETS)
+    for _ in range(MAX_NESTING):
+        if not skeleton:
+            return False
+        skeleton = skeleton.replace(b"[]", b"")
+    return bool(skeleton)
 
 
 def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
@@ -97,7 +122,7 @@ def read_toml(path: str | os.PathLike[str]) -> dict[str, Any]:
     return data
 
 
-def _json_int(text: str) -> int | float:
+def _json_int(text: str) -> int:
     if len(text.lstrip("-")) > _MAX_INT_DIGITS or abs(int(text)) > sys.float_info.max:
         raise _TooLarge(f"integer of {len(text.lstrip('-'))} digits")
     return int(text)
@@ -110,7 +135,8 @@ def read_json(path: str | os.PathLike[str]) -> Any:
     trajectory is used as a float.
     """
     p = Path(path)
-    text = _decode(p, _read_bytes(p, MAX_TEXT_BYTES))
+    raw = _read_bytes(p, MAX_TEXT_BYTES)
+    text = _decode(p, raw)
     try:
         data = json.loads(text, parse_int=_json_int)
     except json.JSONDecodeError as exc:
@@ -123,9 +149,8 @@ def read_json(path: str | os.PathLike[str]) -> Any:
         raise InputError(
             str(p), "", f"nested too deeply (the limit is {MAX_NESTING} levels)"
         ) from None
-    error = _nesting_error(p, data)
-    if error is not None:
-        raise error
+    if _json_too_deep(raw):
+        raise InputError(str(p), "", f"nested too deeply (the limit is {MAX_NESTING} levels)")
     return data
 
 

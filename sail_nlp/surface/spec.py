@@ -637,6 +637,7 @@ def ipopt_options() -> Mapping[str, IpoptOption]:
     return dict(e for e in entries if e is not None)
 
 
+@functools.lru_cache(maxsize=64)
 def _ipopt_rejects(name: str, value: Any) -> str | None:
     """For an undocumented name: None if IPOPT accepts the option, else casadi's reason."""
     import casadi as ca
@@ -656,8 +657,11 @@ def _ipopt_value(source: str, key: str, name: str, value: Any) -> Any:
     catalogue = ipopt_options()
     option = catalogue.get(name)
     if option is None:
-        if not catalogue or _ipopt_rejects(name, value) is None:
+        reason = _ipopt_rejects(name, value) if catalogue else None
+        if reason is None:
             return value  # no list to check against, or an undocumented option IPOPT accepts
+        if "No such IPOPT option" not in reason:
+            raise InputError(source, key, f"rejected by IPOPT ({reason})")
         hint = difflib.get_close_matches(name, list(catalogue), n=1)
         extra = f" (did you mean {hint[0]!r}?)" if hint else ""
         raise InputError(source, key, f"unknown IPOPT option{extra}")
