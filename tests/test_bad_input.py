@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from sail_nlp.app.cli import main
-from sail_nlp.inputs import files
+from sail_nlp.inputs import files, ipopt_options
 from sail_nlp.inputs.errors import InputError
 from sail_nlp.inputs.files import read_json, read_toml
 from sail_nlp.surface import spec
@@ -233,13 +233,17 @@ def test_expression_limits_leave_real_surfaces_alone() -> None:
 # --- IPOPT options ---------------------------------------------------------------------------
 
 
-def test_ipopt_option_list_is_read_from_ipopt() -> None:
-    options = spec.ipopt_options()
+def test_ipopt_option_list_is_read_from_ipopt(capfd: pytest.CaptureFixture[str]) -> None:
+    ipopt_options.ipopt_options.cache_clear()
+    options = ipopt_options.ipopt_options()
+    # read through a pipe: nothing of IPOPT's documentation reaches the terminal
+    captured = capfd.readouterr()
+    assert "anchor OPT_" not in captured.out + captured.err
     # IPOPT's documentation (Ipopt options reference): tol is a real option with 0 < tol,
     # max_iter an integer option with 0 <= max_iter, print_level 0 <= print_level <= 12, and
     # mu_strategy a string option with the values monotone and adaptive
-    assert options["tol"] == spec.IpoptOption("real", (0.0, True), None)
-    assert options["max_iter"] == spec.IpoptOption("integer", (0.0, False), None)
+    assert options["tol"] == ipopt_options.IpoptOption("real", (0.0, True), None)
+    assert options["max_iter"] == ipopt_options.IpoptOption("integer", (0.0, False), None)
     assert options["print_level"].upper == (12.0, False)
     assert options["mu_strategy"].choices == ("monotone", "adaptive")
     assert options["honor_original_bounds"].choices == ("yes", "no")

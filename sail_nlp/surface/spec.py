@@ -13,19 +13,16 @@ from __future__ import annotations
 
 import copy
 import difflib
-import functools
 import itertools
 import math
-import os
-import re
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 from sail_nlp.constants import MU_SUN
 from sail_nlp.inputs.errors import InputError
-from sail_nlp.inputs.fields import Table, as_float, show
+from sail_nlp.inputs.fields import Table, show
+from sail_nlp.inputs.ipopt_options import ipopt_value
 from sail_nlp.surface.surfaces import Cylinder, DisplacedSphere, ExpressionSurface, Surface
 
 CONTROL_LAWS = ("periodic", "constant_clock", "free")
@@ -75,7 +72,6 @@ MAX_STARTS = 10_000
 #: The seed of the random starts is a 64-bit integer.
 MAX_SEED = 2**63 - 1
 #: IPOPT's integer options are C ints.
-_INT32 = (-(2**31), 2**31 - 1)
 
 
 # --- The specification dataclasses ----------------------------------------------------------
@@ -542,7 +538,7 @@ def _parse_solver(t: _Table) -> dict[str, Any]:
                 value = t.integer(key, 0, ge=0)
             else:
                 value = t.string(key)
-            opts[f"ipopt.{key}"] = _ipopt_value(t.source, t.key(key), key, value)
+            opts[f"ipopt.{key}"] = ipopt_value(t.source, t.key(key), key, value)
     extra = t.get("ipopt", {})
     if not isinstance(extra, Mapping):
         raise t.error("ipopt", "must be a table of IPOPT options")
@@ -550,164 +546,9 @@ def _parse_solver(t: _Table) -> dict[str, Any]:
         where = f"{t.key('ipopt')}.{key}"
         if not isinstance(value, (int, float, str)) or isinstance(value, bool):
             raise InputError(t.source, where, f"must be a number or a string, got {show(value)}")
-        opts[f"ipopt.{key}"] = _ipopt_value(t.source, where, str(key), value)
+        opts[f"ipopt.{key}"] = ipopt_value(t.source, where, str(key), value)
     t.done()
     return opts
-
-
-# --- IPOPT's option list ----------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class IpoptOption:
-    """One IPOPT option as IPOPT documents it: type, range (bound, strict) and string choices."""
-
-    kind: str  # "real", "integer" or "string"
-    lower: tuple[float, bool] | None = None
-    upper: tuple[float, bool] | None = None
-    #: Allowed strings (lower case); empty: any string.
-    choices: tuple[str, ...] = ()
-
-
-def _doc_number(text: str) -> float:
-    return float(re.sub(r"10<sup>([-+]?\d+)</sup>", r"1e\1", text))
-
-
-def _parse_option_block(block: str) -> tuple[str, IpoptOption] | None:
-    """One ``\\anchor OPT_name`` entry of IPOPT's doxygen option documentation."""
-    name = block.split(None, 1)[0]
-    kind = re.search(r"this (real|integer|string) option", block)
-    if kind is None:
-        return None
-    lower = upper = None
-    rng = re.search(r"The valid range for this \w+ option is (.*?) and its default", block, re.S)
-    if rng and rng.group(1).strip() != "unrestricted":
-        op = r"(<|&le;)"
-        m = re.fullmatch(
-            rf"(?:(\S+) {op} )?{re.escape(name)}(?: {op} (\S+))?", rng.group(1).strip()
-        )
-        if m is None:
-            return None
-        lower = (_doc_number(m.group(1)), m.group(2) == "<") if m.group(1) else None
-        upper = (_doc_number(m.group(4)), m.group(3) == "<") if m.group(4) else None
-    choices: tuple[str, ...] = ()
-    if "Possible values:" in block:
-        rest = block.split("Possible values:", 1)[1].split("</blockquote>")[0]
-        inline, _, items = rest.partition("\n")
-        found = inline.split(",") if inline.strip() else re.findall(r"^ - ([^:]+):", items, re.M)
-        choices = tuple(c.strip().lower() for c in found)
-        if "*" in choices:
-            choices = ()
-    return name, IpoptOption(kind.group(1), lower, upper, choices)
-
-
-@functools.cache
-def ipopt_options() -> Mapping[str, IpoptOption]:
-    """The installed IPOPT's options (name -> :class:`IpoptOption`), read once per process.
-
-    IPOPT prints its documented options (``print_options_documentation``) when it solves; a
-    one-variable NLP is solved with that output sent to a temporary ``output_file`` (deleted at
-    once), so nothing reaches stdout. Empty if the list cannot be obtained.
-    """
-    import casadi as ca
-
-    x = ca.SX.sym("x")
-    opts = {
-        "ipopt.print_options_documentation": "yes",
-        "ipopt.print_options_mode": "doxygen",
-        "ipopt.print_advanced_options": "yes",
-        "ipopt.print_level": 0,
-        "ipopt.file_print_level": 5,  # the documentation is written from level 3 on
-        "ipopt.max_iter": 0,
-        "ipopt.sb": "yes",
-        "print_time": False,
-    }
-    try:
-        with tempfile.TemporaryDirectory(prefix="sail_nlp-ipopt-") as folder:
-            path = os.path.join(folder, "options.txt")
-            solver = ca.nlpsol(
-                "options", "ipopt", {"x": x, "f": x**2}, {**opts, "ipopt.output_file": path}
-            )
-            solver(x0=1.0)
-            with open(path, encoding="utf-8", errors="replace") as fh:
-                text = fh.read()
-    except (OSError, RuntimeError):  # pragma: no cover - no IPOPT: IPOPT's own checks remain
-        return {}
-    entries = (_parse_option_block(b) for b in text.split("\\anchor OPT_")[1:])
-    return dict(e for e in entries if e is not None)
-
-
-@functools.lru_cache(maxsize=64)
-def _ipopt_rejects(name: str, value: Any) -> str | None:
-    """For an undocumented name: None if IPOPT accepts the option, else casadi's reason."""
-    import casadi as ca
-
-    x = ca.SX.sym("x")
-    try:
-        ca.nlpsol(
-            "probe", "ipopt", {"x": x, "f": x**2}, {f"ipopt.{name}": value, "ipopt.sb": "yes"}
-        )
-    except RuntimeError as exc:
-        return str(exc).strip().splitlines()[-1]
-    return None
-
-
-def _ipopt_value(source: str, key: str, name: str, value: Any) -> Any:
-    """``value`` checked against IPOPT's option ``name`` (an :class:`InputError` at ``key``)."""
-    catalogue = ipopt_options()
-    option = catalogue.get(name)
-    if option is None:
-        reason = _ipopt_rejects(name, value) if catalogue else None
-        if reason is None:
-            return value  # no list to check against, or an undocumented option IPOPT accepts
-        if "No such IPOPT option" not in reason:
-            raise InputError(source, key, f"rejected by IPOPT ({reason})")
-        hint = difflib.get_close_matches(name, list(catalogue), n=1)
-        extra = f" (did you mean {hint[0]!r}?)" if hint else ""
-        raise InputError(source, key, f"unknown IPOPT option{extra}")
-    if option.kind == "string":
-        if not isinstance(value, str):
-            raise InputError(source, key, f"must be a string (IPOPT option), got {show(value)}")
-        if option.choices and value.lower() not in option.choices:
-            hint = difflib.get_close_matches(value.lower(), option.choices, n=1)
-            extra = f" (did you mean {hint[0]!r}?)" if hint else ""
-            allowed = ", ".join(option.choices)
-            raise InputError(source, key, f"must be one of {allowed}; got {value!r}{extra}")
-        return value
-    if option.kind == "integer":
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise InputError(source, key, f"must be an integer (IPOPT option), got {show(value)}")
-        lo, hi = option.lower, option.upper
-        lower = (max(lo[0], _INT32[0]), lo[1]) if lo else (_INT32[0], False)
-        upper = (min(hi[0], _INT32[1]), hi[1]) if hi else (_INT32[1], False)
-        _check_ipopt_range(source, key, value, float(value), lower, upper)
-        return int(value)
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(source, key, f"must be a number (IPOPT option), got {show(value)}")
-    v = as_float(value)
-    if v is None or not math.isfinite(v):
-        raise InputError(source, key, f"must be a finite number, got {show(value)}")
-    _check_ipopt_range(source, key, value, v, option.lower, option.upper)
-    return v
-
-
-def _check_ipopt_range(
-    source: str,
-    key: str,
-    value: Any,
-    v: float,
-    lower: tuple[float, bool] | None,
-    upper: tuple[float, bool] | None,
-) -> None:
-    def bound(b: float) -> str:
-        return str(int(b)) if float(b).is_integer() and abs(b) < 1e15 else f"{b:g}"
-
-    if lower is not None and not (v > lower[0] if lower[1] else v >= lower[0]):
-        op = ">" if lower[1] else ">="
-        raise InputError(source, key, f"must be {op} {bound(lower[0])} (IPOPT), got {show(value)}")
-    if upper is not None and not (v < upper[0] if upper[1] else v <= upper[0]):
-        op = "<" if upper[1] else "<="
-        raise InputError(source, key, f"must be {op} {bound(upper[0])} (IPOPT), got {show(value)}")
 
 
 __all__ = [
