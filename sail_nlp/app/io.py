@@ -5,7 +5,9 @@ Reading is :mod:`sail_nlp.inputs.files` (re-exported here: ``read_toml``, ``read
 
 Problem files are TOML; results are JSON, CSV, Markdown and PNG. Result directories are written
 to a temporary sibling directory and moved into place, so a run never leaves a mix of old and new
-files.
+files; which directories may be replaced or written into, and the lock of a sweep's directory, are
+:mod:`sail_nlp.app.outdir` (re-exported here: ``check_output_dir``, ``staged_directory``,
+``claim_output_dir``, ``check_update``, ``staged_update``, ``exclusive_lock``).
 """
 
 from __future__ import annotations
@@ -13,12 +15,19 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
 import tempfile
-from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
+
+from sail_nlp.app.outdir import LOCK as LOCK
+from sail_nlp.app.outdir import MARKER as MARKER
+from sail_nlp.app.outdir import check_output_dir as check_output_dir
+from sail_nlp.app.outdir import check_update as check_update
+from sail_nlp.app.outdir import claim_output_dir as claim_output_dir
+from sail_nlp.app.outdir import exclusive_lock as exclusive_lock
+from sail_nlp.app.outdir import staged_directory as staged_directory
+from sail_nlp.app.outdir import staged_update as staged_update
 
 # the readers live in inputs/ (the lowest layer); re-exported for the commands that write too
 from sail_nlp.inputs.files import read_json as read_json
@@ -102,31 +111,6 @@ def save_figure(fig: Any, path: str | os.PathLike[str], dpi: int = 150) -> Path:
     p.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(p, dpi=dpi, bbox_inches="tight")
     return p
-
-
-@contextmanager
-def staged_directory(final: str | os.PathLike[str]) -> Iterator[Path]:
-    """Yield a temporary directory that replaces ``final`` only if the block succeeds.
-
-    On an exception the temporary directory is removed and ``final`` is left untouched, so a
-    run never leaves half-written results or a mix of old and new files.
-    """
-    final_p = Path(final)
-    final_p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=final_p.parent, prefix=f".{final_p.name}.tmp-"))
-    os.chmod(tmp, 0o777 & ~_umask())
-    try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    old = None
-    if final_p.exists():
-        old = final_p.parent / f".{final_p.name}.old-{os.getpid()}"
-        os.replace(final_p, old)
-    os.replace(tmp, final_p)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 # --- append-only CSV (sweeps) -----------------------------------------------------------------
