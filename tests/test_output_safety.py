@@ -519,7 +519,7 @@ def test_exclusive_lock_leaves_no_directory_it_did_not_fill(tmp_path: Path) -> N
 
 
 def test_interrupt_during_the_commit_waits_for_it() -> None:
-    from sail_nlp.app.outdir import _uninterrupted
+    from sail_nlp.app.io.outdir import _uninterrupted
 
     done = []
     with pytest.raises(KeyboardInterrupt):

@@ -212,7 +212,7 @@ def _hash_tree(directory: Path) -> dict[str, str]:
 
 def _write_marker(directory: Path, files: Mapping[str, str] | None) -> None:
     """Write :data:`MARKER` (``files`` None: a sweep's directory, written in place)."""
-    from sail_nlp.app.io import write_json  # io re-exports this module: import it when called
+    from sail_nlp.app.io import write_json  # the package imports this module: import it late
 
     try:
         version = importlib.metadata.version(_TOOL)

@@ -6,7 +6,7 @@ Reading is :mod:`sail_nlp.inputs.files` (re-exported here: ``read_toml``, ``read
 Problem files are TOML; results are JSON, CSV, Markdown and PNG. Result directories are written
 to a temporary sibling directory and moved into place, so a run never leaves a mix of old and new
 files; which directories may be replaced or written into, and the lock of a sweep's directory, are
-:mod:`sail_nlp.app.outdir` (re-exported here: ``check_output_dir``, ``staged_directory``,
+:mod:`sail_nlp.app.io.outdir` (re-exported here: ``check_output_dir``, ``staged_directory``,
 ``claim_output_dir``, ``check_update``, ``staged_update``, ``exclusive_lock``).
 """
 
@@ -20,14 +20,14 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from sail_nlp.app.outdir import LOCK as LOCK
-from sail_nlp.app.outdir import MARKER as MARKER
-from sail_nlp.app.outdir import check_output_dir as check_output_dir
-from sail_nlp.app.outdir import check_update as check_update
-from sail_nlp.app.outdir import claim_output_dir as claim_output_dir
-from sail_nlp.app.outdir import exclusive_lock as exclusive_lock
-from sail_nlp.app.outdir import staged_directory as staged_directory
-from sail_nlp.app.outdir import staged_update as staged_update
+from sail_nlp.app.io.outdir import LOCK as LOCK
+from sail_nlp.app.io.outdir import MARKER as MARKER
+from sail_nlp.app.io.outdir import check_output_dir as check_output_dir
+from sail_nlp.app.io.outdir import check_update as check_update
+from sail_nlp.app.io.outdir import claim_output_dir as claim_output_dir
+from sail_nlp.app.io.outdir import exclusive_lock as exclusive_lock
+from sail_nlp.app.io.outdir import staged_directory as staged_directory
+from sail_nlp.app.io.outdir import staged_update as staged_update
 
 # the readers live in inputs/ (the lowest layer); re-exported for the commands that write too
 from sail_nlp.inputs.files import read_json as read_json
