@@ -266,7 +266,7 @@ def test_verify_refuses_before_verifying_and_keeps_every_file(
 def test_sweep_refuses_before_sweeping_and_keeps_every_file(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], case: str
 ) -> None:
-    monkeypatch.setattr("sail_nlp.app.sweep.run_sweep", _must_not_run("run_sweep"))
+    monkeypatch.setattr("sail_nlp.app.sweep.command.run_sweep", _must_not_run("run_sweep"))
     _refused_by_cli(
         tmp_path,
         monkeypatch,
@@ -275,6 +275,27 @@ def test_sweep_refuses_before_sweeping_and_keeps_every_file(
         SWEEP_FILE,
         lambda inp, out: ["sweep", inp, "--out", out],
     )
+
+
+@NEEDS_WIRING
+def test_sweep_into_a_directory_in_use_is_refused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # two sweeps into one --out wrote 72 rows for 36 points (issue 11): the second must stop
+    monkeypatch.setattr("sail_nlp.app.sweep.command.run_sweep", _must_not_run("run_sweep"))
+    out = tmp_path / "sweep"
+    proc = _holder(out)
+    try:
+        before = snapshot(tmp_path)
+        capsys.readouterr()
+        assert main(["sweep", str(SWEEP_FILE), "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert len(err.splitlines()) == 1
+        assert f"in use by another sail-nlp run (pid {proc.pid} since " in err
+        assert snapshot(tmp_path) == before
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
 
 
 @NEEDS_WIRING
