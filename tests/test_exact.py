@@ -170,7 +170,7 @@ def test_trajectory_dict_follows_schema(kelley100: E.ExactResult) -> None:
 def test_cli_ocp_kelley_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     out = tmp_path / "kelley"
     assert main(["ocp", str(KELLEY_FILE), "--out", str(out)]) == 0
-    names = sorted(p.name for p in out.iterdir())
+    names = sorted(p.name for p in out.iterdir() if p.name != ".sail_nlp-output")
     assert names == ["ipopt.log", "solution.json", "verification.json", "verification.md"]
     doc = json.loads((out / "solution.json").read_text())
     assert doc["success"] and doc["status"] == "Solve_Succeeded"

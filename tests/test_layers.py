@@ -219,12 +219,6 @@ WRITE_ALLOWED = [
         "creates the directory that IPOPT writes its log into (the solver option "
         "ipopt.output_file); known, belongs in app.io: remove this entry when it moves there",
     ),
-    (
-        "sail_nlp.app.sweep",
-        "out.mkdir",
-        "creates the sweep's output directory before the first io.write_json; known, belongs "
-        "in app.io (whose writers create parent directories anyway): remove when it moves",
-    ),
 ]
 
 

@@ -5,10 +5,6 @@ it, deleted a user's own directory, turned a file into a directory (leaving ``.N
 crashed on ``--out .`` (leaving ``..tmp-*``). Now ``--out`` is replaced only if sail_nlp wrote it
 (the marker lists its files, unchanged); anything else is refused up front with one line, exit 2,
 and every byte under the test's directory is as it was, with no hidden leftovers.
-
-The ``xfail(strict=True)`` tests need the call sites in cli.py / sweep.py that another branch
-owns (``io.check_output_dir`` up front, ``io.staged_update`` for ``verify``); once wired they
-pass, and the strict mark turns that into a failure that says: remove the mark.
 """
 
 from __future__ import annotations
@@ -222,14 +218,9 @@ def test_solve_reruns_into_its_own_directory(
     assert (out / "solution.json").read_text() == "{}\n"
 
 
-# --- commands that need the lead's wiring (cli.cmd_solve, cli.cmd_verify, sweep.cmd_sweep) ------
-
-NEEDS_WIRING = pytest.mark.xfail(
-    strict=True, reason="needs io.check_output_dir / io.staged_update at the command's call site"
-)
+# --- solve up front, verify and sweep ---------------------------------------------------------
 
 
-@NEEDS_WIRING
 def test_solve_refuses_before_solving_and_names_the_input(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -245,7 +236,6 @@ def test_solve_refuses_before_solving_and_names_the_input(
     assert "contains the input file" in err
 
 
-@NEEDS_WIRING
 @pytest.mark.parametrize("case", CASES)
 def test_verify_refuses_before_verifying_and_keeps_every_file(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], case: str
@@ -261,7 +251,6 @@ def test_verify_refuses_before_verifying_and_keeps_every_file(
     )
 
 
-@NEEDS_WIRING
 @pytest.mark.parametrize("case", CASES)
 def test_sweep_refuses_before_sweeping_and_keeps_every_file(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], case: str
@@ -277,7 +266,6 @@ def test_sweep_refuses_before_sweeping_and_keeps_every_file(
     )
 
 
-@NEEDS_WIRING
 def test_sweep_into_a_directory_in_use_is_refused(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -298,7 +286,6 @@ def test_sweep_into_a_directory_in_use_is_refused(
         proc.wait()
 
 
-@NEEDS_WIRING
 def test_verify_beside_a_users_file_keeps_their_files(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -260,19 +260,22 @@ def test_solve_mode_writes_ipopt_log_and_verification(tmp_path: Path) -> None:
 
 
 def test_rerun_leaves_no_stale_files(tmp_path: Path) -> None:
-    path = _write(tmp_path, SMALL_FAMILY.replace("values = [0.5, 2.0]", "values = [0.5]"))
-    out = tmp_path / "out"
-    main(["run", str(path), "--quick", "--out", str(out)])
-    (out / "stale.txt").write_text("old")
-    (out / "members" / "99_old").mkdir()
-    before = {p.relative_to(out) for p in out.rglob("*")} - {
-        Path("stale.txt"),
-        Path("members/99_old"),
-    }
-    main(["run", str(path), "--quick", "--out", str(out)])
+    # two family members, then one: the re-run replaces the whole directory sail_nlp wrote
+    one = _write(
+        tmp_path, SMALL_FAMILY.replace("values = [0.5, 2.0]", "values = [0.5]"), "one.toml"
+    )
+    fresh, out = tmp_path / "fresh", tmp_path / "out"
+    main(["run", str(one), "--quick", "--out", str(fresh)])
+    main(["run", str(_write(tmp_path, SMALL_FAMILY)), "--quick", "--out", str(out)])
+    two = {p.relative_to(out) for p in out.rglob("*")}
+    main(["run", str(one), "--quick", "--out", str(out)])
     after = {p.relative_to(out) for p in out.rglob("*")}
-    assert after == before
+    assert after == {p.relative_to(fresh) for p in fresh.rglob("*")} and after < two
     assert not any(p.name.startswith(".") for p in tmp_path.iterdir())
+    # a file the user added is not sail_nlp's to delete: the re-run is refused (issue 11)
+    (out / "notes.txt").write_text("mine")
+    assert main(["run", str(one), "--quick", "--out", str(out)]) == 2
+    assert (out / "notes.txt").read_text() == "mine"
 
 
 # --- helpers --------------------------------------------------------------------------------------

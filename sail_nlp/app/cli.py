@@ -17,6 +17,13 @@ from sail_nlp.inputs.errors import InputError
 from sail_nlp.inputs.locate import error_line
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+#: What ``verify`` writes (beside FILE without --out, where only these may be replaced).
+VERIFY_FILES = (
+    "verification.json",
+    "verification.md",
+    "verification_3d.png",
+    "verification_residuals.png",
+)
 
 #: Commands whose bad input is located in their problem file (``file:line: key: message`` with
 #: "did you mean"), so the same typo gives the same line whichever of them read it.
@@ -97,6 +104,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         if args.out
         else Path("runs") / f"{problem.name}-{problem.control.stages}stage"
     )
+    io.check_output_dir(out, inputs=[args.problem])
     result, trajectory = solve(problem)
     report = None
     if trajectory is not None and not args.no_verify:
@@ -110,7 +118,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         argv=sys.argv,
         verification=report.summary() if report is not None else None,
     )
-    with io.staged_directory(out) as tmp:
+    with io.staged_directory(out, inputs=[args.problem]) as tmp:
         io.write_json(tmp / "solution.json", doc)
         if report is not None:
             from sail_nlp.verify import render_markdown
@@ -172,11 +180,22 @@ def cmd_verify(args: argparse.Namespace) -> int:
             line = json_lines.error_line(args.file, exc, within)
         print(f"error: {line}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    report = verify.verify_trajectory(traj, thresholds)
     out = Path(args.out) if args.out else Path(args.file).parent
-    figures = _verification_figures(report, out)
-    io.write_json(out / "verification.json", report.to_dict())
-    io.write_text(out / "verification.md", verify.render_markdown(report, figures))
+    inputs = [args.file, args.problem]
+    if args.out:
+        io.check_output_dir(out, inputs)
+    else:
+        io.check_update(out, VERIFY_FILES, inputs)
+    report = verify.verify_trajectory(traj, thresholds)
+    staged = (
+        io.staged_directory(out, inputs)
+        if args.out
+        else io.staged_update(out, VERIFY_FILES, inputs)
+    )
+    with staged as tmp:
+        figures = _verification_figures(report, tmp)
+        io.write_json(tmp / "verification.json", report.to_dict())
+        io.write_text(tmp / "verification.md", verify.render_markdown(report, figures))
     print(
         f"verification {'passed' if report.passed else 'FAILED'}; wrote {out / 'verification.md'}"
     )

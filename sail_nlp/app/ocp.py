@@ -112,7 +112,7 @@ def cmd_ocp(args: argparse.Namespace) -> int:
         thresholds = verify.VerificationThresholds.from_mapping(raw.get("verification"), source)
     name = config.name or Path(source).stem
     out = Path(args.out) if args.out else Path("runs") / f"{name}-exact"
-    with io.staged_directory(out) as tmp:
+    with io.staged_directory(out, inputs=[source]) as tmp:
         solver = replace(config.solver, output_file=str(tmp / "ipopt.log"))
         result = solve_exact(replace(config, solver=solver))
         report = None

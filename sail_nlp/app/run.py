@@ -272,7 +272,7 @@ def write_run(
     from sail_nlp.app import io
 
     t0 = time.perf_counter()
-    with io.staged_directory(out) as tmp:
+    with io.staged_directory(out, inputs=[run_file.source]) as tmp:
         outcomes = execute(run_file, tmp, progress=progress, member_figures=not quick)
         if run_file.family is not None:
             io.write_json(

@@ -33,10 +33,11 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _sweep(args: argparse.Namespace, path: str) -> int:
-    from sail_nlp.app.io import read_toml
+    from sail_nlp.app import io
 
-    definition = validate_sweep(read_toml(path), path)
+    definition = validate_sweep(io.read_toml(path), path)
     out = Path(args.out) if args.out else Path("runs") / f"{definition.name}-sweep"
+    io.check_output_dir(out, inputs=[path], in_place=True)
     if args.scheduler is not None:
         import_dask()
     print(
@@ -44,15 +45,16 @@ def _sweep(args: argparse.Namespace, path: str) -> int:
         f"{definition.structures} structures -> {out}",
         flush=True,
     )
-    summary = run_sweep(
-        definition,
-        out,
-        workers=args.workers,
-        scheduler=args.scheduler,
-        resume=args.resume,
-        echo=lambda line: print(line, flush=True),
-    )
-    report = write_report(definition, summary, out)
+    with io.exclusive_lock(out):  # run_sweep takes it too; here it also covers the report
+        summary = run_sweep(
+            definition,
+            out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            echo=lambda line: print(line, flush=True),
+        )
+        report = write_report(definition, summary, out)
     print(
         f"{'interrupted' if summary.interrupted else 'done'}: ran {summary.ran}, skipped "
         f"{summary.skipped}, failed {summary.failed} ({summary.exceptions} exceptions); "

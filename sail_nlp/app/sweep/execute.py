@@ -211,12 +211,32 @@ def run_sweep(
     InputError
         ``--out`` holds another sweep's results, or ``--resume`` meets a changed problem file.
     """
-    from sail_nlp.app.report import package_versions
-
     out = Path(out)
     workers = default_workers() if workers is None else workers
     if workers < 1:
         raise InputError("command line", "--workers", f"must be >= 1, got {workers}")
+    from sail_nlp.app import io
+
+    with io.exclusive_lock(out):
+        return _run_sweep_locked(
+            definition, out, workers, scheduler, resume, runner, echo, affinity
+        )
+
+
+def _run_sweep_locked(
+    definition: SweepDefinition,
+    out: Path,
+    workers: int,
+    scheduler: str | None,
+    resume: bool,
+    runner: Runner,
+    echo: Callable[[str], None] | None,
+    affinity: bool,
+) -> SweepSummary:
+    """:func:`run_sweep` while holding ``out``'s lock."""
+    from sail_nlp.app import io
+    from sail_nlp.app.report import package_versions
+
     done, torn_dropped = resume_state(definition, out, resume)
     todo = [p for p in definition.points if p.key not in done]
     tasks = [p.task(definition.source, definition.verify) for p in _schedule_order(todo)]
@@ -226,7 +246,7 @@ def run_sweep(
         else {"kind": "dask", "scheduler": scheduler}
     )
     versions = package_versions()
-    out.mkdir(parents=True, exist_ok=True)
+    io.claim_output_dir(out, inputs=[definition.source])
     write_sweep_json(out, "running", definition, versions, None)
     tally = _Tally(definition, out, len(definition.points) - len(todo), torn_dropped, echo)
     executor, interrupted = _run_tasks(
