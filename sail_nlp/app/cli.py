@@ -1,22 +1,24 @@
 """The ``sail-nlp`` command line (the outer edge: argument parsing, files, exit codes).
 
 Exit codes: 0 success; 1 the solve failed, is infeasible, or the verification failed;
-2 bad input (one line naming the file and the key, nothing written).
+2 bad input (one line naming the file and the key, or the flag, nothing written); 130
+interrupted (Ctrl-C: one line ``interrupted``).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from sail_nlp.inputs.errors import InputError
 from sail_nlp.inputs.locate import error_line
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 #: Commands whose bad input is located in their problem file (``file:line: key: message`` with
 #: "did you mean"), so the same typo gives the same line whichever of them read it.
@@ -24,13 +26,17 @@ LOCATED_COMMANDS = ("solve", "evaluate", "run", "validate", "sweep")
 
 
 def _floats(text: str, option: str) -> list[float]:
+    """The comma-separated numbers of ``option``, each finite (nan and inf are bad input)."""
     out = []
     for item in text.split(","):
         item = item.strip()
         try:
-            out.append(float(item))
+            value = float(item)
         except ValueError:
             raise InputError("command line", option, f"{item!r} is not a number") from None
+        if not math.isfinite(value):
+            raise InputError("command line", option, f"must be finite, got {item!r}")
+        out.append(value)
     return out
 
 
@@ -54,20 +60,59 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     controls = _floats(args.k, "--k")
     transitions = _floats(args.transitions, "--transitions") if args.transitions else None
-    problem = _load(args.problem, len(controls) if len(controls) > 1 else args.stages)
-    if transitions is not None and len(transitions) != problem.control.stages - 1:
+    cone = _cone(args.cone)
+    if len(controls) > 1 and args.stages is not None and args.stages != len(controls):
         raise InputError(
             "command line",
-            "--transitions",
-            f"{problem.control.stages} stages need {problem.control.stages - 1} angles, "
-            f"got {len(transitions)}",
+            "--stages",
+            f"is {args.stages} but --k gives {len(controls)} values "
+            "(one per stage, or one for every stage)",
         )
+    problem = _load(args.problem, len(controls) if len(controls) > 1 else args.stages)
+    if transitions is not None:
+        _check_transitions(transitions, problem)
     lo, hi = problem.control.parameter_min, problem.control.parameter_max
-    result, _ = evaluate(problem, controls, transitions, args.cone)
+    result, _ = evaluate(problem, controls, transitions, cone)
     doc = evaluation_document(problem, result, time.perf_counter() - t0)
     doc["within_bounds"] = all(lo <= c <= hi for c in controls)
     sys.stdout.write(io.dumps_json(doc))
     return EXIT_OK if result.success else EXIT_FAILED
+
+
+def _cone(cone: float | None) -> float | None:
+    """``--cone``: the range a problem file's ``sail.cone_angle_deg`` allows (-90, 90) deg, not 0
+    (with n_theta = 0 Eq 12 has no solution)."""
+    if cone is None:
+        return None
+    if not math.isfinite(cone):
+        raise InputError("command line", "--cone", f"must be finite, got {cone}")
+    if not -90.0 < cone < 90.0 or cone == 0.0:
+        raise InputError(
+            "command line", "--cone", f"must be in (-90, 90) deg and not 0, got {cone:g}"
+        )
+    return cone
+
+
+def _check_transitions(transitions: list[float], problem: Any) -> None:
+    """``--transitions``: one angle per stage boundary, strictly increasing inside the file's
+    theta range (every stage of positive width)."""
+    stages = problem.control.stages
+    if len(transitions) != stages - 1:
+        raise InputError(
+            "command line",
+            "--transitions",
+            f"{stages} stages need {stages - 1} angles, got {len(transitions)}",
+        )
+    th0, thf = problem.trajectory.theta_start_deg, problem.trajectory.theta_end_deg
+    edges = [th0, *transitions, thf]
+    for i in range(len(edges) - 1):
+        if not edges[i] < edges[i + 1]:
+            raise InputError(
+                "command line",
+                "--transitions",
+                f"must increase strictly inside theta_start_deg {th0:g} .. theta_end_deg "
+                f"{thf:g} deg, got {', '.join(f'{t:g}' for t in transitions)}",
+            )
 
 
 def _verify_solution(problem: Any, trajectory: dict[str, Any]) -> dict[str, Any] | None:
@@ -196,8 +241,23 @@ def _verification_figures(report: Any, out: Path) -> dict[str, str]:
     return figures
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are one line ``error: --flag: message`` and exit 2.
+
+    argparse prints the usage and then ``PROG: error: argument --flag: ...`` (two or three
+    lines); every other bad input of sail-nlp is one line, so these are too. ``--help`` is
+    unchanged.
+    """
+
+    def error(self, message: str) -> NoReturn:
+        message = " ".join(message.split())
+        if message.startswith("argument "):
+            message = message[len("argument ") :]
+        self.exit(EXIT_BAD_INPUT, f"error: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="sail-nlp",
         description="Solar-sail trajectories by the surface constraint approach (CasADi + IPOPT).",
     )
@@ -263,7 +323,13 @@ def _lazy(module: str, name: str) -> Any:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``sail-nlp``; returns the exit code."""
+    """Entry point of ``sail-nlp``; returns the exit code.
+
+    Ctrl-C anywhere in a command prints one line ``interrupted`` and returns 130. ``solve``,
+    ``run`` and ``ocp`` write through a staged directory that replaces ``--out`` only once
+    complete; ``sweep`` keeps every finished row (sweep.json says ``interrupted``); ``verify``
+    writes its files into ``--out`` one by one, so an interrupt there can leave some written.
+    """
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
@@ -273,6 +339,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover
