@@ -25,6 +25,11 @@ from sail_nlp.inputs.errors import InputError
 
 #: Tasks queued per worker: one running, one waiting, so no worker idles during a round trip.
 _DEPTH = 2
+#: ``--workers`` may ask for at most this many local worker processes per core: a solve is
+#: CPU-bound, so more only compete for the cores (and each holds its own CasADi build in memory).
+WORKERS_PER_CORE = 4
+#: Seconds to wait for a dask.distributed scheduler to answer before giving up.
+CONNECT_TIMEOUT_S = 10.0
 
 
 def default_workers() -> int:
@@ -33,6 +38,27 @@ def default_workers() -> int:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # pragma: no cover - not on Linux
         return max(1, os.cpu_count() or 1)
+
+
+def check_workers(workers: int) -> int:
+    """``--workers``, checked: from 1 to :data:`WORKERS_PER_CORE` per core of this process.
+
+    Raises
+    ------
+    InputError
+        Naming ``--workers``, the number asked for and the limit.
+    """
+    cores = default_workers()
+    limit = WORKERS_PER_CORE * cores
+    if workers < 1:
+        raise InputError("command line", "--workers", f"must be >= 1, got {workers}")
+    if workers > limit:
+        raise InputError(
+            "command line",
+            "--workers",
+            f"at most {limit} ({WORKERS_PER_CORE} per core, {cores} core(s) here), got {workers}",
+        )
+    return workers
 
 
 def _init_worker() -> None:
@@ -224,10 +250,14 @@ class DaskBackend:
                 )
                 self.client = self.distributed.Client(self.cluster)
             else:
-                self.client = self.distributed.Client(scheduler, timeout="10s")
-        except (OSError, TimeoutError) as exc:
+                self.client = self.distributed.Client(scheduler, timeout=CONNECT_TIMEOUT_S)
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
             if self.cluster is not None:
                 self.cluster.close()
+            # Exit 2 (bad input), not 1: the address on the command line is what could not be
+            # used, and nothing has run or been written (run_sweep connects before it writes);
+            # exit 1 means a solve or a verification failed. A cluster that is down is
+            # reported the same way: from here it cannot be told from a mistyped address.
             raise InputError(
                 "command line", "--scheduler", f"cannot connect to {scheduler!r}: {exc}"
             ) from None

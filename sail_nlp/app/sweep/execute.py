@@ -16,7 +16,13 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from sail_nlp.app.sweep.backends import Backend, DaskBackend, LocalBackend, default_workers
+from sail_nlp.app.sweep.backends import (
+    Backend,
+    DaskBackend,
+    LocalBackend,
+    check_workers,
+    default_workers,
+)
 from sail_nlp.app.sweep.definition import SweepDefinition, SweepPoint
 from sail_nlp.app.sweep.report import SweepSummary
 from sail_nlp.app.sweep.rows import RESULTS_FILE, make_row, resume_state, write_sweep_json
@@ -27,7 +33,6 @@ from sail_nlp.app.sweep.worker import (
     exception_result,
     run_point,
 )
-from sail_nlp.inputs.errors import InputError
 
 Record = Callable[[dict[str, Any], Mapping[str, Any]], None]
 
@@ -191,7 +196,7 @@ def run_sweep(
         Output directory (results.csv, sweep.json).
     workers
         Local worker processes, or the LocalCluster size with ``scheduler="local"``
-        (default: the core count).
+        (default: the core count; at most the points to run).
     scheduler
         None for the local process pool; ``"local"`` for a dask LocalCluster; otherwise the
         address of a dask.distributed scheduler (its workers need sail_nlp installed).
@@ -209,33 +214,47 @@ def run_sweep(
     Raises
     ------
     InputError
-        ``--out`` holds another sweep's results, or ``--resume`` meets a changed problem file.
+        ``--out`` holds another sweep's results, ``--resume`` meets a changed problem file,
+        ``workers`` is out of range (:func:`~.backends.check_workers`) or the scheduler cannot be
+        reached; all before anything is written. More workers than points to run are not
+        started.
     """
     from sail_nlp.app.report import package_versions
 
     out = Path(out)
-    workers = default_workers() if workers is None else workers
-    if workers < 1:
-        raise InputError("command line", "--workers", f"must be >= 1, got {workers}")
+    workers = check_workers(default_workers() if workers is None else workers)
     done, torn_dropped = resume_state(definition, out, resume)
     todo = [p for p in definition.points if p.key not in done]
     tasks = [p.task(definition.source, definition.verify) for p in _schedule_order(todo)]
+    workers = min(workers, max(1, len(tasks)))  # a worker without a point would only idle
     executor: dict[str, Any] = (
         {"kind": "process_pool", "workers": workers}
         if scheduler is None
         else {"kind": "dask", "scheduler": scheduler}
     )
     versions = package_versions()
-    out.mkdir(parents=True, exist_ok=True)
-    write_sweep_json(out, "running", definition, versions, None)
+    # the backend first: an unreachable scheduler (or a pool that cannot start) writes nothing
+    backend = _open_backend(workers, scheduler, runner) if tasks else None
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        write_sweep_json(out, "running", definition, versions, None)
+    except BaseException:
+        if backend is not None:
+            backend.close(cancel=True)
+        raise
     tally = _Tally(definition, out, len(definition.points) - len(todo), torn_dropped, echo)
-    executor, interrupted = _run_tasks(
-        definition, tasks, tally.record, executor, workers, scheduler, runner, affinity
-    )
+    executor, interrupted = _run_tasks(definition, backend, tasks, tally.record, executor, affinity)
     summary = tally.summary(executor, interrupted)
     status = "interrupted" if interrupted else "complete"
     write_sweep_json(out, status, definition, versions, summary.to_dict())
     return summary
+
+
+def _open_backend(workers: int, scheduler: str | None, runner: Runner) -> Backend:
+    """The local pool (``scheduler`` None) or a connected dask.distributed client."""
+    if scheduler is None:
+        return LocalBackend(workers, runner)
+    return DaskBackend(scheduler, workers, runner)
 
 
 class _Tally:
@@ -308,27 +327,19 @@ def _progress_line(n: int, total: int, point: SweepPoint, result: Mapping[str, A
 
 def _run_tasks(
     definition: SweepDefinition,
+    backend: Backend | None,
     tasks: Sequence[dict[str, Any]],
     record: Record,
     executor: dict[str, Any],
-    workers: int,
-    scheduler: str | None,
-    runner: Runner,
     affinity: bool,
 ) -> tuple[dict[str, Any], bool]:
-    """Start the backend, dispatch the tasks, close it: ``(its description, interrupted)``.
+    """Dispatch the tasks on ``backend`` and close it: ``(its description, interrupted)``.
 
     Ctrl-C cancels what is still queued and returns (the rows so far stay); any other exception
-    closes the backend and propagates. Without tasks no backend is started.
+    closes the backend and propagates. Without tasks there is no backend (None).
     """
-    backend: Backend | None = None
     try:
-        if tasks:
-            backend = (
-                LocalBackend(workers, runner)
-                if scheduler is None
-                else DaskBackend(scheduler, workers, runner)
-            )
+        if backend is not None:
             structure_of = {p.key: p.structure for p in definition.points}
             _dispatch(backend, tasks, structure_of, record, affinity)
             executor = backend.describe()
