@@ -39,6 +39,13 @@ QUICK_MAX_STEP_DEG = 3.0
 QUICK_EXISTENCE_NODES = 40
 QUICK_EXISTENCE_TOL_DEG = 0.05
 
+#: At most this many members in a family (each is parsed up front, then evaluated or solved,
+#: verified and drawn), so a ``count`` typed with extra zeros is refused before anything is built.
+MAX_FAMILY_MEMBERS = 10_000
+#: At most this many Gauss-Legendre nodes in the existence test (the quadrature's own limit is
+#: of the same order; beyond it the bisection would only cost time and memory).
+MAX_EXISTENCE_NODES = 2_000
+
 
 # --- the [run], [family] and [report] tables --------------------------------------------------
 
@@ -110,7 +117,9 @@ def _parse_run(raw: Any, source: str, quick: bool) -> RunSpec:
         find_existence_limit=t.boolean("find_existence_limit", False),
         stop_at_clock_angle_limit=t.boolean("stop_at_clock_angle_limit", False),
         existence_tol_deg=t.number("existence_tol_deg", 0.01, gt=0.0, le=10.0),
-        existence_nodes=t.integer("existence_nodes", 120, ge=4),
+        existence_nodes=_at_most(
+            t, "existence_nodes", t.integer("existence_nodes", 120, ge=4), MAX_EXISTENCE_NODES
+        ),
         end_margin_deg=t.number("end_margin_deg", 0.5, ge=0.0, le=30.0),
     )
     t.done()
@@ -187,12 +196,13 @@ def _family_values(t: Table, parameter: str, integer: bool) -> tuple[float, ...]
         values = t.numbers("values")
         if not values:
             raise t.error("values", "must not be empty")
+        _at_most(t, "values", len(values), MAX_FAMILY_MEMBERS, "members")
     else:
         if not (t.has("start") and t.has("stop")):
             raise t.error("values", "missing (a list of values, or start, stop and count)")
         start = t.number("start")
         stop = t.number("stop")
-        count = t.integer("count", 5, ge=2)
+        count = _at_most(t, "count", t.integer("count", 5, ge=2), MAX_FAMILY_MEMBERS, "members")
         values = tuple(float(v) for v in np.linspace(start, stop, count))
     if integer:
         for i, v in enumerate(values):
@@ -200,6 +210,14 @@ def _family_values(t: Table, parameter: str, integer: bool) -> tuple[float, ...]
                 raise t.error("values", f"item {i}: {parameter} takes integers, got {v:g}")
         values = tuple(float(round(v)) for v in values)
     return values
+
+
+def _at_most(t: Table, name: str, value: int, limit: int, what: str = "") -> int:
+    """``value`` of key ``name``, refused (naming the limit) if above ``limit``."""
+    if value > limit:
+        unit = f" {what}" if what else ""
+        raise t.error(name, f"at most {limit:,}{unit}, got {value}")
+    return value
 
 
 def apply_quick(raw: Mapping[str, Any]) -> dict[str, Any]:

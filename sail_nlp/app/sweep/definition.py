@@ -44,6 +44,9 @@ _RANGE_KEYS = frozenset({"start", "stop", "count"})
 #: Keys a sweep may not vary: strings, the sweep itself, and the seed (use ``sweep.seeds``).
 _FORBIDDEN = {"sweep": "the sweep cannot sweep itself", "mission": "mission holds no numbers"}
 _SEED_PATH = "optimization.seed"
+#: At most this many points in a sweep (each is built and parsed up front, about 1 ms a point,
+#: before any solve), so a ``count`` typed with extra zeros is refused before anything is built.
+MAX_SWEEP_POINTS = 10_000
 
 Number = int | float
 
@@ -144,6 +147,10 @@ def _number_list(value: Any, key: str, source: str) -> tuple[Number, ...]:
                 raise InputError(source, f"{key}.{name}", f"must be a finite number, got {v!r}")
         if isinstance(count, bool) or not isinstance(count, int) or count < 1:
             raise InputError(source, f"{key}.count", f"must be an integer >= 1, got {count!r}")
+        if count > MAX_SWEEP_POINTS:
+            raise InputError(
+                source, f"{key}.count", f"at most {MAX_SWEEP_POINTS:,} points, got {count}"
+            )
         if count == 1:
             if start != stop:
                 raise InputError(source, f"{key}.count", "count = 1 needs start == stop")
@@ -273,6 +280,7 @@ def validate_sweep(raw: Mapping[str, Any], source: str) -> SweepDefinition:
     seeds_swept = table.has("seeds")
     seeds = _read_seeds(table) if seeds_swept else (base.optimization.seed,)
     verify = table.boolean("verify", False)
+    _check_size(table, axes, seeds)
     base_raw = {k: copy.deepcopy(v) for k, v in raw.items() if k != "sweep"}
     return SweepDefinition(
         source=source,
@@ -335,12 +343,29 @@ def _read_axes(table: Table, raw: Mapping[str, Any]) -> tuple[Axis, ...]:
     return tuple(axes)
 
 
+def _check_size(table: Table, axes: Sequence[Axis], seeds: tuple[int, ...]) -> None:
+    """Refuse a sweep of more than :data:`MAX_SWEEP_POINTS` points before building any."""
+    factors = [len(a.values) for a in axes if a.mode == "grid"]
+    zipped = [len(a.values) for a in axes if a.mode == "list"]
+    if zipped:
+        factors.append(zipped[0])
+    points = math.prod(factors) * len(seeds)
+    if points > MAX_SWEEP_POINTS:
+        shape = " x ".join(map(str, factors)) + f" x {len(seeds)} seed(s)"
+        raise table.error(
+            "grid" if any(a.mode == "grid" for a in axes) else "list",
+            f"{shape} = {points:,} points, at most {MAX_SWEEP_POINTS:,}",
+        )
+
+
 def _read_seeds(table: Table) -> tuple[int, ...]:
     """``sweep.seeds``: a count n (seeds 0..n-1) or a list of seeds."""
     value = table.get("seeds")
     if isinstance(value, int) and not isinstance(value, bool):
         if value < 1:
             raise table.error("seeds", f"must be >= 1, got {value}")
+        if value > MAX_SWEEP_POINTS:
+            raise table.error("seeds", f"at most {MAX_SWEEP_POINTS:,} points, got {value}")
         return tuple(range(value))
     values = _number_list(value, table.key("seeds"), table.source)
     if any(not isinstance(s, int) or s < 0 for s in values):
