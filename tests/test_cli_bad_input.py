@@ -304,15 +304,20 @@ def test_huge_sweep_is_refused_up_front(tmp_path: Path, grid: str, seeds: str, k
         ("position", 3, [1e200, 1e200, 0.0], False),
         ("velocity", 3, [1e300, 0.0, 0.0], False),
         ("time", 49, 1e300, False),
+        ("mu", None, 1e300, False),
+        ("beta", None, 1e300, False),
     ],
 )
 def test_verify_huge_magnitudes_are_one_line(
-    tmp_path: Path, field: str, sample: int, value: object, keep_theta: bool
+    tmp_path: Path, field: str, sample: int | None, value: object, keep_theta: bool
 ) -> None:
     data = json.loads(TRAJECTORY_FILE.read_text())
     if not keep_theta:
         del data["theta"]  # else theta's consistency check fires first
-    data[field][sample] = value
+    if sample is None:
+        data[field] = value
+    else:
+        data[field][sample] = value
     path = tmp_path / "t.json"
     path.write_text(json.dumps(data))
     out = tmp_path / "out"

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline
 
+from sail_nlp.constants import AU_M, DAY_S, MU_SUN
 from sail_nlp.inputs.errors import InputError
 from sail_nlp.inputs.fields import Table
 from sail_nlp.verify.dynamics import FloatArray, polar_angle
@@ -24,6 +25,19 @@ SCHEMA = "sail_nlp.trajectory/1"
 NORMAL_TOL = 1e-9
 #: Tolerance on the optional ``theta`` samples against ``position`` (radians).
 THETA_TOL = 1e-8
+#: Largest distance from the Sun a sample may have, AU (about 16 light years; the Oort cloud
+#: ends near 1e5 AU). Beyond it the verifier's squares and cubes of r overflow long before
+#: 1e300, and no heliocentric sail trajectory goes there.
+MAX_RADIUS_AU = 1e6
+#: Largest speed, AU/day: the speed of light, 299,792.458 km/s = 173.14 AU/day (the SI value
+#: with constants.AU_M and constants.DAY_S).
+MAX_SPEED_AU_PER_DAY = 299_792_458.0 * DAY_S / AU_M
+#: Largest |time|, days (about 2.7 million years): float64 then still resolves ~1e-7 day.
+MAX_TIME_DAYS = 1e9
+#: Largest ``mu``, AU^3/day^2: a million solar masses (the limit of problem files).
+MAX_MU = 1e6 * MU_SUN
+#: Largest ``beta``: 100 (the limit of problem files; sails flown are below 0.01).
+MAX_BETA = 100.0
 
 #: The keys of a trajectory object, of its ``control_law`` and of a law's stage by law type, and
 #: of its ``surface`` by surface type (docs/trajectory-schema.md). Any other key is an error,
@@ -256,18 +270,33 @@ def _samples(
         prefix.rstrip("."),
     )
     mu = _number(data["mu"], source, prefix + "mu", positive=True)
+    if mu > MAX_MU:
+        raise InputError(
+            source, prefix + "mu", f"must be <= {MAX_MU:.6g} (a million suns), got {mu:g}"
+        )
     beta = _number(data["beta"], source, prefix + "beta", positive=True)
+    if beta > MAX_BETA:
+        raise InputError(source, prefix + "beta", f"must be <= {MAX_BETA:g}, got {beta:g}")
     time = _array(data["time"], source, prefix + "time", (None,))
     m = len(time)
     if m < 2:
         raise InputError(source, prefix + "time", f"needs at least 2 samples, got {m}")
+    _at_most(np.abs(time), MAX_TIME_DAYS, "days", source, prefix + "time")
     arrays = {}
     for name in ("position", "velocity", "sail_normal"):
         arr = _array(data[name], source, prefix + name, (None, 3))
         if len(arr) != m:
             raise InputError(source, prefix + name, f"has {len(arr)} samples, time has {m}")
         arrays[name] = arr
-    norm_err = np.abs(np.linalg.norm(arrays["sail_normal"], axis=1) - 1.0)
+    _at_most(_norms(arrays["position"]), MAX_RADIUS_AU, "AU", source, prefix + "position")
+    _at_most(
+        _norms(arrays["velocity"]),
+        MAX_SPEED_AU_PER_DAY,
+        "AU/day (the speed of light)",
+        source,
+        prefix + "velocity",
+    )
+    norm_err = np.abs(_norms(arrays["sail_normal"]) - 1.0)
     if np.any(norm_err > NORMAL_TOL):
         i = int(np.argmax(norm_err))
         raise InputError(
@@ -278,6 +307,22 @@ def _samples(
     if np.any(np.linalg.norm(arrays["position"], axis=1) == 0):
         raise InputError(source, prefix + "position", "a sample is at the Sun (r = 0)")
     return mu, beta, time, arrays
+
+
+def _norms(vectors: FloatArray) -> FloatArray:
+    """Euclidean norms of (M, 3) rows without overflowing squares (inf beyond ~1.8e308)."""
+    with np.errstate(over="ignore"):
+        return np.hypot(np.hypot(vectors[:, 0], vectors[:, 1]), vectors[:, 2])
+
+
+def _at_most(values: FloatArray, limit: float, unit: str, source: str, key: str) -> None:
+    """Refuse the first sample of ``values`` beyond ``limit`` (before anything squares it)."""
+    beyond = np.flatnonzero(values > limit)
+    if beyond.size:
+        i = int(beyond[0])
+        raise InputError(
+            source, key, f"magnitude {values[i]:.3g} at sample {i} exceeds {limit:.6g} {unit}"
+        )
 
 
 def _stages(data: Mapping, source: str, prefix: str, time: FloatArray) -> np.ndarray:
