@@ -365,32 +365,75 @@ def test_ctrl_c_in_any_command_is_one_line_exit_130(
     assert one_line(err) == "interrupted"
 
 
-def test_sigint_stops_a_long_solve(tmp_path: Path) -> None:
-    """A real Ctrl-C (SIGINT) 2.5 s into a 6-stage multi-start solve of the solar probe."""
-    text = re.sub(r"random_starts = \d+", "random_starts = 40", PROBE_FILE.read_text())
-    path = tmp_path / "long.toml"
-    path.write_text(text)
-    out = tmp_path / "out"
+def _loaded(pid: int, library: str) -> bool:
+    """Whether process ``pid`` has mapped a shared library whose name contains ``library``."""
+    try:
+        return library in Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return False
+
+
+def _sigint(
+    argv: Sequence[str], cwd: Path, delay: float, after_library: str | None = None
+) -> tuple[int, str]:
+    """Start ``python -m sail_nlp ARGV``, send SIGINT ``delay`` s after it starts (or after it
+    loads ``after_library``), and return its exit code and stderr. It must stop within 5 s:
+    the interrupted commands measured here stopped within 1 s."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "sail_nlp", "solve", str(path), "--stages", "6", "--out", str(out)],
-        cwd=tmp_path,
+        [sys.executable, "-m", "sail_nlp", *argv],
+        cwd=cwd,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         env={**os.environ, "PYTHONPATH": str(ROOT)},
     )
-    time.sleep(2.5)
-    assert proc.poll() is None, "the solve ended before it could be interrupted"
-    proc.send_signal(signal.SIGINT)
-    t0 = time.perf_counter()
     try:
-        _, err = proc.communicate(timeout=10)
-    except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.communicate()
-        pytest.fail("still solving 10 s after Ctrl-C")
-    stopped_after = time.perf_counter() - t0
-    assert proc.returncode == 130, (proc.returncode, err, f"{stopped_after:.1f} s")
+        if after_library is not None:
+            t0 = time.perf_counter()
+            while not _loaded(proc.pid, after_library) and proc.poll() is None:
+                assert time.perf_counter() - t0 < 60, f"{after_library} not loaded after 60 s"
+                time.sleep(0.05)
+        time.sleep(delay)
+        assert proc.poll() is None, "the command ended before it could be interrupted"
+        proc.send_signal(signal.SIGINT)
+        try:
+            _, err = proc.communicate(timeout=5)
+        except subprocess.TimeoutExpired:
+            raise AssertionError("still running 5 s after Ctrl-C") from None
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    return proc.returncode, err
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc (Linux)")
+def test_sigint_stops_verify(tmp_path: Path) -> None:
+    """A real Ctrl-C 2.5 s into ``verify`` (which takes about 5 s on the example trajectory)."""
+    out = tmp_path / "out"
+    code, err = _sigint(["verify", str(TRAJECTORY_FILE), "--out", str(out)], tmp_path, 2.5)
+    assert code == 130, err
+    assert one_line(err) == "interrupted"
+
+
+@pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc (Linux)")
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="sail_nlp/surface/solve.py (another branch): CasADi turns Ctrl-C inside IPOPT into "
+    "NonIpopt_Exception_Thrown for that start, prints a WARNING line, and the multi-start goes "
+    "on to exit 0 with a solution written",
+)
+def test_sigint_stops_a_long_solve(tmp_path: Path) -> None:
+    """A real Ctrl-C (SIGINT) while IPOPT runs: 1 s after the IPOPT plugin is loaded, in a
+    6-stage solve of the solar probe with 40 random starts (about 5 s of IPOPT)."""
+    text = re.sub(r"random_starts = \d+", "random_starts = 40", PROBE_FILE.read_text())
+    path = tmp_path / "long.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    argv = ["solve", str(path), "--stages", "6", "--out", str(out), "--no-verify"]
+    code, err = _sigint(argv, tmp_path, 1.0, after_library="libcasadi_nlpsol_ipopt")
+    assert code == 130, (code, err)
     assert one_line(err) == "interrupted"
     assert not out.exists()
     assert [p.name for p in tmp_path.iterdir()] == ["long.toml"]  # no staged leftovers
