@@ -15,6 +15,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -309,7 +310,12 @@ def test_huge_sweep_is_refused_up_front(tmp_path: Path, grid: str, seeds: str, k
     ],
 )
 def test_verify_huge_magnitudes_are_one_line(
-    tmp_path: Path, field: str, sample: int | None, value: object, keep_theta: bool
+    tmp_path: Path,
+    field: str,
+    sample: int | None,
+    value: object,
+    keep_theta: bool,
+    capsys: pytest.CaptureFixture[str],
 ) -> None:
     data = json.loads(TRAJECTORY_FILE.read_text())
     if not keep_theta:
@@ -321,9 +327,12 @@ def test_verify_huge_magnitudes_are_one_line(
     path = tmp_path / "t.json"
     path.write_text(json.dumps(data))
     out = tmp_path / "out"
-    proc = run_module(["verify", str(path), "--out", str(out)], tmp_path)
-    assert proc.returncode == 2, proc.stderr
-    line = one_line(proc.stderr)  # no numpy RuntimeWarning before it
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")  # a numpy RuntimeWarning is printed by the command
+        code, _, err = run_main(["verify", str(path), "--out", str(out)], capsys)
+    assert code == 2, err
+    assert [str(w.message) for w in caught] == []
+    line = one_line(err)
     assert line.startswith("error: ") and f"{field}:" in line, line
     assert not out.exists()
 

@@ -251,7 +251,7 @@ class DaskBackend:
                 self.client = self.distributed.Client(self.cluster)
             else:
                 self.client = self.distributed.Client(scheduler, timeout=CONNECT_TIMEOUT_S)
-        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        except (OSError, TimeoutError, ValueError) as exc:  # ValueError: a malformed address
             if self.cluster is not None:
                 self.cluster.close()
             # Exit 2 (bad input), not 1: the address on the command line is what could not be
