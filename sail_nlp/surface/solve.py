@@ -8,11 +8,13 @@
 Both attach the dense trajectory of :mod:`sail_nlp.surface.trajectory`; the design vectors are
 :mod:`sail_nlp.surface.design`. Nothing here reads or writes files, and nothing raises on solver
 failure: a failed or infeasible solve is a :class:`~sail_nlp.surface.results.SolveResult` with
-``success=False``.
+``success=False``. The one exception is Ctrl-C: it raises KeyboardInterrupt out of both, wherever
+it arrives (CasADi would turn it into a failed IPOPT start: :mod:`sail_nlp.surface.interrupt`).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -33,6 +35,7 @@ from sail_nlp.surface.design import (
     transcription_of,
     user_control,
 )
+from sail_nlp.surface.interrupt import Interrupt, interruptible, stop_callback
 from sail_nlp.surface.results import (
     EvaluationResult,
     LocalOptimum,
@@ -144,16 +147,22 @@ def evaluate(
     """Flight time (days) for the given stage controls, without optimizing.
 
     Returns the evaluation and the design vector (for :func:`sample_trajectory`).
+
+    Raises
+    ------
+    KeyboardInterrupt
+        On Ctrl-C (SIGINT), wherever it arrives.
     """
-    design = make_design(problem, controls, transitions_deg, cone_angle_deg)
-    result = _evaluate_design(problem, design)
-    if result.success:
-        try:
-            traj = sample_trajectory(problem, design)
-        except TrajectoryDoesNotExist as exc:
-            return _does_not_exist(result, exc), design
-        result = _with_phi(result, traj)
-    return result, design
+    with interruptible():
+        design = make_design(problem, controls, transitions_deg, cone_angle_deg)
+        result = _evaluate_design(problem, design)
+        if result.success:
+            try:
+                traj = sample_trajectory(problem, design)
+            except TrajectoryDoesNotExist as exc:
+                return _does_not_exist(result, exc), design
+            result = _with_phi(result, traj)
+        return result, design
 
 
 def _with_phi(result: EvaluationResult, traj: dict[str, Any]) -> EvaluationResult:
@@ -267,14 +276,35 @@ def solve(
         start converged), the distinct local optima and every start's outcome.
     trajectory
         The dense trajectory of the best optimum (docs/trajectory-schema.md), or None.
+
+    Raises
+    ------
+    KeyboardInterrupt
+        On Ctrl-C (SIGINT), wherever it arrives: while building, between starts or inside
+        IPOPT (where CasADi would make it a failed start). An interrupted solve returns nothing.
     """
+    options = {**problem.solver_options, **(extra_solver_options or {})}
+    with interruptible() as interrupt:
+        return _solve(problem, options, progress, interrupt)
+
+
+def _solve(
+    problem: Problem, options: dict[str, Any], progress: Progress | None, interrupt: Interrupt
+) -> tuple[SolveResult, dict[str, Any] | None]:
+    """The body of :func:`solve`, inside its interrupt guard."""
     layout = layout_of(problem)
     tr = transcription_of(problem)
     t_build = time.perf_counter()
-    options = {**problem.solver_options, **(extra_solver_options or {})}
-    solver = tr.solver(options)
+    # IPOPT stops quietly on Ctrl-C through the interrupt's callback, unless the caller gave
+    # a callback of its own (then CasADi stops it, with its warning line)
+    quiet = "iteration_callback" not in options
+    if quiet:
+        stop = stop_callback(layout.n_x, layout.n_g, parameters_of(problem).size)
+        solver = tr.solver({**options, "iteration_callback": stop})
+    else:
+        solver = tr.solver(options)
     build_time = time.perf_counter() - t_build
-    run = _run_starts(problem, layout, tr, solver, progress)
+    run = _run_starts(problem, layout, tr, solver, progress, interrupt, quiet)
     # the provenance every result carries, converged or not
     common: dict[str, Any] = {
         "iterations": run.iterations,
@@ -306,8 +336,15 @@ def _run_starts(
     tr: FlightTimeTranscription,
     solver: Any,
     progress: Progress | None,
+    interrupt: Interrupt,
+    quiet: bool,
 ) -> _StartsRun:
-    """IPOPT from every start of :func:`_starts` in turn (a start that raises is a failure)."""
+    """IPOPT from every start of :func:`_starts` in turn (a start that raises is a failure).
+
+    A start that IPOPT or CasADi stopped because of Ctrl-C is no outcome: ``interrupt`` raises
+    KeyboardInterrupt before it is recorded. ``quiet``: the solver has the interrupt's
+    :func:`~sail_nlp.surface.interrupt.stop_callback`.
+    """
     bounds = _bounds(problem, layout)
     p = parameters_of(problem)
     run = _StartsRun()
@@ -316,13 +353,17 @@ def _run_starts(
         x0 = np.concatenate([design0, _lifted_guess(problem, tr, design0)])
         t0 = time.perf_counter()
         try:
-            sol = solver(x0=x0, p=p, **bounds)
+            with interrupt.quiet_stop() if quiet else contextlib.nullcontext():
+                sol = solver(x0=x0, p=p, **bounds)
             stats = solver.stats()
             status = str(stats.get("return_status", "Unknown"))
             ok = bool(stats.get("success", False))
             iters = int(stats.get("iter_count", 0))
         except RuntimeError:
             status, ok, iters, sol = "Evaluation_Failed", False, 0, None
+        # IPOPT stopped by Ctrl-C returns normally (User_Requested_Stop, or
+        # NonIpopt_Exception_Thrown from CasADi), or CasADi raised RuntimeError
+        interrupt.check()
         run.ipopt_time += time.perf_counter() - t0
         run.iterations += iters
         run.statuses.append(status)

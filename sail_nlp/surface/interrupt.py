@@ -1,0 +1,157 @@
+"""Ctrl-C during a CasADi/IPOPT solve, given back to Python as :class:`KeyboardInterrupt`.
+
+CasADi's Python interface polls for signals inside its own evaluations (``PyErr_CheckSignals``
+in every NLP function IPOPT asks for). Python's SIGINT handler raises KeyboardInterrupt there,
+CasADi catches it as its ``KeyboardInterruptException``, writes a ``WARNING`` line to stderr
+and IPOPT stops with ``NonIpopt_Exception_Thrown`` (``User_Requested_Stop`` when it was caught
+in the intermediate callback). The solver then *returns normally* and the KeyboardInterrupt is
+gone: a multi-start loop recorded it as a failed start and carried on (issue 11). A plain
+CasADi Function call gives it back as KeyboardInterrupt; since CasADi's SWIG layer turns C++
+exceptions into RuntimeError, that case is covered too.
+
+:func:`interruptible` wraps the SIGINT handler so that an interrupt is remembered wherever
+CasADi drops it, and raised again. Inside an IPOPT call (:meth:`Interrupt.quiet_stop`) the
+first Ctrl-C is not raised into CasADi at all: the solver's iteration callback
+(:func:`stop_callback`) tells IPOPT to stop at the end of the iteration, which it does without
+CasADi's warning; a second Ctrl-C is raised into CasADi, which aborts the iteration.
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from types import FrameType
+from typing import Any
+
+import casadi as ca
+
+__all__ = ["Interrupt", "interruptible", "stop_callback"]
+
+
+@dataclass
+class Interrupt:
+    """Whether SIGINT was received inside :func:`interruptible` (the handler raised)."""
+
+    requested: bool = False
+    #: inside an IPOPT call whose iteration callback stops it (:meth:`quiet_stop`)
+    quiet: bool = False
+
+    def check(self) -> None:
+        """Raise KeyboardInterrupt if an interrupt was received (e.g. swallowed by CasADi)."""
+        if self.requested:
+            raise KeyboardInterrupt
+
+    @contextmanager
+    def quiet_stop(self) -> Iterator[None]:
+        """Around a call of a solver built with :func:`stop_callback`: Ctrl-C stops IPOPT at
+        the end of its iteration instead of raising inside CasADi (call :meth:`check` after)."""
+        self.quiet = True
+        try:
+            yield
+        finally:
+            self.quiet = False
+
+
+#: the flags of the :func:`interruptible` blocks now running, innermost last
+_ACTIVE: list[Interrupt] = []
+
+
+@contextmanager
+def interruptible() -> Iterator[Interrupt]:
+    """Run a block so that Ctrl-C inside it always ends in KeyboardInterrupt.
+
+    The SIGINT handler in force is wrapped, not replaced: it still runs first, so its own
+    behaviour is kept (Python's default raises KeyboardInterrupt; a handler that returns
+    normally means its owner does not want the work stopped). When it raises
+    KeyboardInterrupt, :attr:`Interrupt.requested` is set; call :meth:`Interrupt.check` after
+    each CasADi call that may have swallowed it. On leaving the block, a requested interrupt
+    is raised, and any exception raised after one (CasADi's RuntimeError) becomes
+    KeyboardInterrupt. Off the main thread, or with SIGINT ignored or left to the OS, signals
+    never reach Python here and the block runs as is.
+
+    Yields
+    ------
+    Interrupt
+        The flag of this block.
+    """
+    interrupt = Interrupt()
+    previous = (
+        signal.getsignal(signal.SIGINT)
+        if threading.current_thread() is threading.main_thread()
+        else None
+    )
+    if not callable(previous):
+        yield interrupt
+        return
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        try:
+            previous(signum, frame)
+        except KeyboardInterrupt:
+            first = not interrupt.requested
+            interrupt.requested = True
+            if interrupt.quiet and first:
+                return  # IPOPT stops at the end of this iteration (stop_callback)
+            raise
+
+    signal.signal(signal.SIGINT, handler)
+    _ACTIVE.append(interrupt)
+    try:
+        yield interrupt
+    except Exception as exc:
+        if interrupt.requested:
+            raise KeyboardInterrupt from exc
+        raise
+    finally:
+        _ACTIVE.remove(interrupt)
+        signal.signal(signal.SIGINT, previous)
+    interrupt.check()
+
+
+class _StopCallback(ca.Callback):
+    """IPOPT's intermediate callback: stop once an :func:`interruptible` block was interrupted.
+
+    Its inputs are the NLP solver's outputs (x, f, g, lam_x, lam_g, lam_p), so their sizes are
+    those of one NLP; nonzero output stops IPOPT (``User_Requested_Stop``).
+    """
+
+    def __init__(self, n_x: int, n_g: int, n_p: int) -> None:
+        ca.Callback.__init__(self)
+        self.sizes = {"x": n_x, "f": 1, "g": n_g, "lam_x": n_x, "lam_g": n_g, "lam_p": n_p}
+        self.construct("stop_on_interrupt", {})
+
+    def get_n_in(self) -> int:
+        return int(ca.nlpsol_n_out())
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return str(ca.nlpsol_out(i))
+
+    def get_name_out(self, i: int) -> str:
+        return "stop"
+
+    def get_sparsity_in(self, i: int) -> Any:
+        return ca.Sparsity.dense(self.sizes[ca.nlpsol_out(i)], 1)
+
+    def eval(self, arg: Any) -> list[int]:
+        return [int(any(i.requested for i in _ACTIVE))]
+
+
+#: one callback per NLP size, alive as long as the process (solvers built with one keep it)
+_STOP_CALLBACKS: dict[tuple[int, int, int], _StopCallback] = {}
+
+
+def stop_callback(n_x: int, n_g: int, n_p: int) -> ca.Function:
+    """The ``iteration_callback`` solver option for an NLP of these sizes (x, g and p).
+
+    The same object for the same sizes, so a solver cache keyed on the options still hits.
+    """
+    key = (n_x, n_g, n_p)
+    if key not in _STOP_CALLBACKS:
+        _STOP_CALLBACKS[key] = _StopCallback(*key)
+    return _STOP_CALLBACKS[key]
