@@ -426,13 +426,6 @@ def test_sigint_stops_verify(tmp_path: Path) -> None:
 
 
 @pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc (Linux)")
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="sail_nlp/surface/solve.py (another branch): CasADi turns Ctrl-C inside IPOPT into "
-    "NonIpopt_Exception_Thrown for that start, prints a WARNING line, and the multi-start goes "
-    "on to exit 0 with a solution written",
-)
 def test_sigint_stops_a_long_solve(tmp_path: Path) -> None:
     """A real Ctrl-C (SIGINT) while IPOPT runs: 1 s after the IPOPT plugin is loaded, in a
     6-stage solve of the solar probe with 40 random starts (about 5 s of IPOPT)."""

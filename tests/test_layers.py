@@ -1,6 +1,6 @@
 """The layer contract of sail_nlp (issue 10), checked on the source of every module.
 
-    constants, inputs  <-  surface, exact, verify  <-  app
+    constants, interrupt, inputs  <-  surface, exact, verify  <-  app
 
 A module imports only from its own layer or below; verify imports neither surface nor exact (it
 checks their results independently, NumPy/SciPy only), and surface and exact do not import each
@@ -114,7 +114,7 @@ def _in_any(*prefixes: str) -> Callable[[str], bool]:
     return lambda name: any(within(name, p) for p in prefixes)
 
 
-LOWER_THAN_APP = ("sail_nlp.constants", "sail_nlp.inputs", "sail_nlp.surface")
+LOWER_THAN_APP = ("sail_nlp.constants", "sail_nlp.interrupt", "sail_nlp.inputs", "sail_nlp.surface")
 LOWER_THAN_APP += ("sail_nlp.exact", "sail_nlp.verify")
 
 IMPORT_RULES = [
@@ -149,8 +149,8 @@ IMPORT_RULES = [
         ("sail_nlp.surface",),
     ),
     ImportRule(
-        "inputs and constants are the lowest layer: they import no higher one",
-        _in_any("sail_nlp.inputs", "sail_nlp.constants"),
+        "inputs, constants and interrupt are the lowest layer: they import no higher one",
+        _in_any("sail_nlp.inputs", "sail_nlp.constants", "sail_nlp.interrupt"),
         ("sail_nlp.surface", "sail_nlp.exact", "sail_nlp.verify", "sail_nlp.app"),
     ),
 ]
@@ -338,7 +338,8 @@ def test_write_allow_list_has_no_stale_entries() -> None:
 
 # --- every module has a place -----------------------------------------------------------------
 
-LAYERS = ("sail_nlp.constants", "sail_nlp.inputs", "sail_nlp.surface", "sail_nlp.exact")
+LAYERS = ("sail_nlp.constants", "sail_nlp.interrupt", "sail_nlp.inputs", "sail_nlp.surface")
+LAYERS += ("sail_nlp.exact",)
 LAYERS += ("sail_nlp.verify", "sail_nlp.app")
 #: the package root (empty) and ``python -m sail_nlp`` (the command, above app)
 OUTSIDE_LAYERS = ("sail_nlp", "sail_nlp.__main__")

@@ -9,7 +9,7 @@ Both attach the dense trajectory of :mod:`sail_nlp.surface.trajectory`; the desi
 :mod:`sail_nlp.surface.design`. Nothing here reads or writes files, and nothing raises on solver
 failure: a failed or infeasible solve is a :class:`~sail_nlp.surface.results.SolveResult` with
 ``success=False``. The one exception is Ctrl-C: it raises KeyboardInterrupt out of both, wherever
-it arrives (CasADi would turn it into a failed IPOPT start: :mod:`sail_nlp.surface.interrupt`).
+it arrives (CasADi would turn it into a failed IPOPT start: :mod:`sail_nlp.interrupt`).
 """
 
 from __future__ import annotations
@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from sail_nlp.interrupt import Interrupt, interruptible, stop_callback
+
 # layout_of, make_design, parameters_of, transcription_of and sample_trajectory are imported
 # from here by the app, scripts and tests, as before the split
 from sail_nlp.surface.design import (
@@ -35,7 +37,6 @@ from sail_nlp.surface.design import (
     transcription_of,
     user_control,
 )
-from sail_nlp.surface.interrupt import Interrupt, interruptible, stop_callback
 from sail_nlp.surface.results import (
     EvaluationResult,
     LocalOptimum,
@@ -343,7 +344,7 @@ def _run_starts(
 
     A start that IPOPT or CasADi stopped because of Ctrl-C is no outcome: ``interrupt`` raises
     KeyboardInterrupt before it is recorded. ``quiet``: the solver has the interrupt's
-    :func:`~sail_nlp.surface.interrupt.stop_callback`.
+    :func:`~sail_nlp.interrupt.stop_callback`.
     """
     bounds = _bounds(problem, layout)
     p = parameters_of(problem)

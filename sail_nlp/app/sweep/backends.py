@@ -10,6 +10,7 @@ each CasADi structure is built on as few workers as possible.
 from __future__ import annotations
 
 import os
+import signal
 import time
 import uuid
 from typing import Any
@@ -75,6 +76,9 @@ def _worker_loop(slot: int, conn: Any, runner: Runner, parent: int) -> None:
     itself when the parent process is gone (e.g. killed), so none outlives it.
     """
     _init_worker()
+    # the parent handles Ctrl-C (it stops the sweep and terminates the workers); a worker
+    # interrupted by the terminal's SIGINT would only print a traceback mid-point
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     conn.send((slot, None, None))  # ready: a death from now on is a point's fault
     while True:
         if not conn.poll(1.0):
