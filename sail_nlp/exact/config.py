@@ -1,0 +1,205 @@
+"""The exact-dynamics problem as plain, frozen data (no CasADi, no I/O).
+
+An :class:`ExactConfig` is a minimum-time problem for Eq 1: the sail's ``beta``, an initial state
+(:class:`StateInitial`, :class:`CircularInitial`, :class:`SemiAnalyticSphereInitial`), a terminal
+set (:class:`PointTarget`, :class:`RadiusLatitudeTarget`, :class:`CircularTarget`), phases with
+their cone options, an optional sphere path constraint (Eq 13), an initial guess and the mesh and
+IPOPT options. Build it directly or from a problem file's ``[exact]`` table with
+:func:`sail_nlp.exact.parse.config_from_mapping`. Units: AU, days, degrees; ``mu`` in AU^3/day^2.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from sail_nlp.constants import MU_SUN
+
+#: Radius of the Sun, AU: no terminal set or initial state may lie inside it.
+SUN_RADIUS_AU: float = 0.00465
+#: The classical optimal cone angle -atan(1/sqrt 2), degrees (paper Section 3.2; NOTES item 3).
+OPTIMAL_CONE_DEG: float = -35.26
+
+
+@dataclass(frozen=True)
+class StateInitial:
+    """Initial position (AU) and velocity (AU/day), 2 or 3 components each."""
+
+    position: tuple[float, ...]
+    velocity: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class CircularInitial:
+    """Circular orbit of ``radius`` (AU) and ``inclination_deg``, starting at its ascending node
+    on +x (planar problems: in the x-y plane, counter-clockwise)."""
+
+    radius: float
+    inclination_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class SemiAnalyticSphereInitial:
+    """The semi-analytic state (Eqs 9-11, periodic law Eq 20, sphere Eq 17) at ``theta_deg``.
+
+    The law starts at the pole, as in the paper's Section 4; ``phi`` is set to 0 at ``theta_deg``.
+    """
+
+    theta_deg: float
+    k: float
+    cone_deg: float = OPTIMAL_CONE_DEG
+    a: float = 0.5
+    R: float = 0.5
+
+
+@dataclass(frozen=True)
+class PointTarget:
+    """Terminal position (AU); with ``velocity`` (AU/day) also the terminal velocity."""
+
+    position: tuple[float, ...]
+    velocity: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class RadiusLatitudeTarget:
+    """Terminal set ``|r| = radius`` (AU) and polar angle ``theta = theta_deg`` (from +z)."""
+
+    radius: float
+    theta_deg: float
+
+
+@dataclass(frozen=True)
+class CircularTarget:
+    """Terminal circular orbit: ``|r| = radius``, ``r . v = 0``, circular speed, prograde.
+
+    ``inclination_deg`` None means coplanar with the initial orbit (the angular-momentum direction
+    of the initial state); otherwise ``h_z = |h| cos(i)`` with the node free.
+    """
+
+    radius: float
+    inclination_deg: float | None = None
+
+
+@dataclass(frozen=True)
+class SphereConstraint:
+    """Path constraint x^2 + y^2 + (z - a)^2 = R^2 (paper Eq 13), AU."""
+
+    a: float = 0.5
+    R: float = 0.5
+
+
+@dataclass(frozen=True)
+class PhaseSpec:
+    """One phase of the trajectory: its mesh and its control options.
+
+    Parameters
+    ----------
+    n_intervals
+        Hermite-Simpson intervals on the finest mesh.
+    fixed_cone_deg
+        If given, the cone angle is held at this value (only its magnitude matters for the force;
+        the sign is the paper's clock-angle convention). This is the constant-n_r assumption of
+        the surface model (Eq 2 with constant alpha).
+    cone_min_deg, cone_max_deg
+        Bounds on the (unsigned) cone angle when it is free; ``cone_max_deg = 90`` is the
+        physical limit ``n . r >= 0``.
+    """
+
+    n_intervals: int = 60
+    fixed_cone_deg: float | None = None
+    cone_min_deg: float = 0.0
+    cone_max_deg: float = 90.0
+
+
+@dataclass(frozen=True, eq=False)
+class TrajectoryGuess:
+    """Initial guess from a trajectory: time (days), position (AU), velocity (AU/day), sail normal.
+
+    The time axis is shifted to start at 0; the phases split it at ``phase_fractions`` (cumulative,
+    default equal durations).
+    """
+
+    time: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    sail_normal: np.ndarray
+    phase_fractions: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class PropagatedGuess:
+    """Initial guess by propagating Eq 1 with a fixed steering law (scipy ``solve_ivp``).
+
+    The sail normal is ``cos(c) r_hat + sin(c) t_hat``, with ``t_hat`` the unit transverse
+    velocity direction: a positive ``cone_deg`` pushes along the motion (raises the orbit), a
+    negative one against it. Propagation stops at ``duration_days`` or when the terminal radius is
+    crossed, whichever comes first (``duration_days`` None: the radius crossing, at most 40 time
+    units).
+    """
+
+    cone_deg: float = 35.26
+    duration_days: float | None = None
+
+
+@dataclass(frozen=True)
+class SpiralGuess:
+    """Initial guess for orbit-raising/lowering: a coplanar spiral from the initial radius to the
+    terminal radius over ``duration_days``, radius linear in time, local circular speed, sail at
+    ``cone_deg`` (sign as in :class:`PropagatedGuess`). Only dynamically consistent at the ends:
+    it is a shape for IPOPT to start from, not a trajectory."""
+
+    duration_days: float
+    cone_deg: float = 35.26
+
+
+@dataclass(frozen=True)
+class SemiAnalyticGuess:
+    """Initial guess from the semi-analytic trajectory of a :class:`SemiAnalyticSphereInitial`
+    start, from its ``theta_deg`` to ``theta_end_deg``."""
+
+    theta_end_deg: float = 80.0
+
+
+@dataclass(frozen=True)
+class SolverOptions:
+    """IPOPT options (quiet by default; ``output_file`` writes IPOPT's log there)."""
+
+    max_iter: int = 3000
+    tol: float = 1e-10
+    constr_viol_tol: float = 1e-10
+    print_level: int = 0
+    output_file: str | None = None
+    linear_solver: str = "mumps"
+    max_cpu_time: float = 600.0
+
+
+@dataclass(frozen=True)
+class ExactConfig:
+    """A minimum-time problem for Eq 1. Units: AU, days, degrees; ``mu`` in AU^3/day^2."""
+
+    beta: float
+    initial: StateInitial | CircularInitial | SemiAnalyticSphereInitial
+    terminal: PointTarget | RadiusLatitudeTarget | CircularTarget
+    mu: float = MU_SUN
+    planar: bool = False
+    phases: tuple[PhaseSpec, ...] = (PhaseSpec(),)
+    sphere: SphereConstraint | None = None
+    guess: TrajectoryGuess | PropagatedGuess | SpiralGuess | SemiAnalyticGuess = PropagatedGuess()
+    mesh_factors: tuple[float, ...] = (0.25, 1.0)
+    solver: SolverOptions = SolverOptions()
+    name: str = ""
+    collocation_points: int = 5
+    coarse_collocation_points: int = 3
+    residual_tol: float = 2e-7
+    mesh_sundman_power: float = 0.0
+    max_refinements: int = 4
+    coarse_cone_max_deg: float | None = None
+    warm_barrier: bool = False
+    #: start the first mesh with the small barrier too (continuation from a previous solution,
+    #: given as a :class:`TrajectoryGuess`)
+    warm_start: bool = False
+    #: tie the final tilt to the extrapolation of the last interval's other tilts (free cone:
+    #: the whole tilt; fixed cone: its clock direction); on every mesh started from a solution
+    #: (all but the first, unless ``warm_start``)
+    smooth_final_control: bool = False

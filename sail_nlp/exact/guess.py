@@ -1,0 +1,186 @@
+"""Initial guesses: each guess type of the config as a trajectory in canonical time, and the NLP's
+starting point from it.
+
+A :class:`_Guess` is a sampled trajectory (state and sail normal) over the whole flight with its
+phase ends. :func:`_make_guess` builds it from the config's guess (propagated steering law,
+spiral, given trajectory, semi-analytic sphere trajectory); :func:`_guess_from_solution` from a
+solved mesh, to start the next one; :func:`_w0_from_guess` samples it at an NLP's grid points.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from sail_nlp.exact.boundary import _terminal_radius
+from sail_nlp.exact.collocation import _dense_phase, _grid_fractions, _Nlp, lobatto
+from sail_nlp.exact.config import (
+    ExactConfig,
+    PropagatedGuess,
+    SemiAnalyticGuess,
+    SemiAnalyticSphereInitial,
+    SpiralGuess,
+    TrajectoryGuess,
+)
+from sail_nlp.exact.dynamics import _f_np, tilt_from_normal
+from sail_nlp.exact.semi_analytic import semi_analytic_sphere_periodic
+from sail_nlp.inputs.errors import InputError
+
+
+@dataclass
+class _Guess:
+    """A guess as callables of canonical time over the whole flight."""
+
+    T: float
+    breaks: np.ndarray  # cumulative phase end times, canonical
+    t: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+
+    def at(self, tq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """State and unit sail normal at canonical times ``tq`` (linear interpolation)."""
+        x = np.column_stack([np.interp(tq, self.t, self.x[:, i]) for i in range(self.x.shape[1])])
+        u = np.column_stack([np.interp(tq, self.t, self.u[:, i]) for i in range(self.u.shape[1])])
+        u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-12)
+        return x, u
+
+
+def _steer(x: np.ndarray, cone: float, dim: int) -> np.ndarray:
+    """The sail normal at ``cone`` (rad) from r_hat towards the transverse velocity direction."""
+    r, v = x[:dim], x[dim:]
+    rh = r / np.linalg.norm(r)
+    vt = v - (v @ rh) * rh
+    th = vt / max(np.linalg.norm(vt), 1e-14)
+    return math.cos(cone) * rh + math.sin(cone) * th
+
+
+def _propagated_guess(cfg: ExactConfig, g: PropagatedGuess, x0: np.ndarray) -> _Guess:
+    """Eq 1 propagated from ``x0`` with the fixed steering law of :class:`PropagatedGuess`."""
+    dim = x0.size // 2
+    cone = math.radians(g.cone_deg)
+
+    def rhs(_t: float, x: np.ndarray) -> np.ndarray:
+        return _f_np(x, _steer(x, cone, dim), cfg.beta)
+
+    rf = _terminal_radius(cfg)
+    r0 = float(np.linalg.norm(x0[:dim]))
+    events = []
+    if g.duration_days is None and rf is not None:
+
+        def hit(_t: float, x: np.ndarray) -> float:
+            return float(np.linalg.norm(x[:dim])) - rf
+
+        hit.terminal = True  # type: ignore[attr-defined]
+        hit.direction = 1.0 if rf > r0 else -1.0  # type: ignore[attr-defined]
+        events.append(hit)
+    t_end = 40.0 if g.duration_days is None else g.duration_days * math.sqrt(cfg.mu)
+    sol = solve_ivp(rhs, (0.0, t_end), x0, rtol=1e-9, atol=1e-11, events=events, dense_output=True)
+    T = float(sol.t[-1])
+    t = np.linspace(0.0, T, 2001)
+    x = sol.sol(t).T
+    u = np.array([_steer(xi, cone, dim) for xi in x])
+    n_ph = len(cfg.phases)
+    return _Guess(T, T * np.arange(1, n_ph + 1) / n_ph, t, x, u)
+
+
+def _trajectory_guess(cfg: ExactConfig, g: TrajectoryGuess) -> _Guess:
+    """A given trajectory (AU, days) in canonical units, phases split at its fractions."""
+    dim = 2 if cfg.planar else 3
+    tu = 1.0 / math.sqrt(cfg.mu)
+    t = (np.asarray(g.time, float) - float(g.time[0])) / tu
+    # drop repeated times (stage transitions) so interpolation stays single-valued
+    keep = np.concatenate([[True], np.diff(t) > 0])
+    pos = np.asarray(g.position, float)[keep, :dim]
+    vel = np.asarray(g.velocity, float)[keep, :dim] * tu
+    u = np.asarray(g.sail_normal, float)[keep, :dim]
+    t = t[keep]
+    T = float(t[-1])
+    n_ph = len(cfg.phases)
+    fr = g.phase_fractions or tuple(np.arange(1, n_ph + 1) / n_ph)
+    return _Guess(T, T * np.asarray(fr, float), t, np.hstack([pos, vel]), u)
+
+
+def _semi_analytic_guess(cfg: ExactConfig, g: SemiAnalyticGuess) -> _Guess:
+    """The semi-analytic sphere trajectory of the config's semi-analytic start."""
+    ini = cfg.initial
+    if not isinstance(ini, SemiAnalyticSphereInitial):
+        raise InputError("config", "guess", "a semi-analytic guess needs a semi-analytic start")
+    sa = semi_analytic_sphere_periodic(
+        ini.theta_deg, g.theta_end_deg, ini.k, ini.cone_deg, cfg.beta, cfg.mu, ini.a, ini.R
+    )
+    return _trajectory_guess(
+        cfg, TrajectoryGuess(sa["time"], sa["position"], sa["velocity"], sa["sail_normal"])
+    )
+
+
+def _spiral_guess(cfg: ExactConfig, g: SpiralGuess, x0: np.ndarray) -> _Guess:
+    """The coplanar spiral of :class:`SpiralGuess` from ``x0`` to the terminal radius."""
+    dim = x0.size // 2
+    r0v, v0v = x0[:dim], x0[dim:]
+    r0 = float(np.linalg.norm(r0v))
+    rf = _terminal_radius(cfg) or r0
+    e1 = r0v / r0
+    vt = v0v - (v0v @ e1) * e1
+    e2 = vt / np.linalg.norm(vt)  # in-plane, along the motion
+    T = g.duration_days * math.sqrt(cfg.mu)
+    t = np.linspace(0.0, T, 801)
+    r = r0 + (rf - r0) * t / T
+    ang = np.concatenate([[0.0], np.cumsum(np.diff(t) * (0.5 * (r[1:] + r[:-1])) ** -1.5)])
+    c, s = np.cos(ang)[:, None], np.sin(ang)[:, None]
+    rh, th = c * e1 + s * e2, -s * e1 + c * e2
+    cone = math.radians(g.cone_deg)
+    x = np.hstack([r[:, None] * rh, r[:, None] ** -0.5 * th])
+    x[0] = x0
+    u = math.cos(cone) * rh + math.sin(cone) * th
+    n_ph = len(cfg.phases)
+    return _Guess(T, T * np.arange(1, n_ph + 1) / n_ph, t, x, u)
+
+
+def _make_guess(cfg: ExactConfig, x0: np.ndarray) -> _Guess:
+    """The initial guess of ``cfg.guess`` (``x0``: the canonical initial state)."""
+    if isinstance(cfg.guess, SpiralGuess):
+        return _spiral_guess(cfg, cfg.guess, x0)
+    if isinstance(cfg.guess, TrajectoryGuess):
+        return _trajectory_guess(cfg, cfg.guess)
+    if isinstance(cfg.guess, SemiAnalyticGuess):
+        return _semi_analytic_guess(cfg, cfg.guess)
+    return _propagated_guess(cfg, cfg.guess, x0)
+
+
+def _guess_from_solution(phases: list[dict[str, np.ndarray]], beta: float, s: int) -> _Guess:
+    """A solved mesh (phases of :func:`_unpack`, ``s`` points) as the next mesh's guess."""
+    col = lobatto(s)
+    ts, xs, us, breaks = [], [], [], []
+    t0 = 0.0
+    for ph in phases:
+        tt, x, u = _dense_phase(ph, beta, col, 32)
+        # nudge the phase end so np.interp keeps each phase's own end state
+        tt = tt.copy()
+        tt[-1] -= 1e-12 * max(t0 + tt[-1], 1.0)
+        ts.append(t0 + tt)
+        xs.append(x)
+        us.append(u)
+        t0 += float(ph["T"])
+        breaks.append(t0)
+    return _Guess(t0, np.array(breaks), np.concatenate(ts), np.vstack(xs), np.vstack(us))
+
+
+def _w0_from_guess(nlp: _Nlp, guess: _Guess, fracs: list[np.ndarray]) -> np.ndarray:
+    """The NLP's starting point: the guess at the grid points of the mesh ``fracs``."""
+    w0 = np.zeros(nlp.n_w)
+    starts = np.concatenate([[0.0], guess.breaks[:-1]])
+    col = lobatto(nlp.s)
+    for j in range(len(nlp.Ns)):
+        off = nlp.offsets[j]
+        T = float(guess.breaks[j] - starts[j])
+        xn, un = guess.at(starts[j] + T * _grid_fractions(fracs[j], col))
+        wn = tilt_from_normal(xn[:, : nlp.dim], un)
+        for name, arr in (("X", xn), ("W", wn)):
+            a, b = off[name]
+            w0[a:b] = arr.ravel()  # column-major of (n, M) == row-major of (M, n)
+        a, _ = off["T"]
+        w0[a] = T
+    return w0

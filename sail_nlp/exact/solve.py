@@ -1,0 +1,175 @@
+"""The solve loop: coarse meshes, the fine mesh, residual-driven refinements, the result.
+
+Each mesh's NLP comes from the cache of :mod:`sail_nlp.exact.collocation` and starts from the
+previous mesh's solution (the first from the config's guess); after the fine mesh, intervals
+whose Eq 1 residual exceeds ``residual_tol`` are refined up to ``max_refinements`` times.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from typing import Any
+
+import casadi as ca
+import numpy as np
+
+from sail_nlp.exact.boundary import _canonical_initial, _parameters, _terminal_kind
+from sail_nlp.exact.collocation import _bounds, _build_nlp, _unpack
+from sail_nlp.exact.config import ExactConfig, RadiusLatitudeTarget
+from sail_nlp.exact.guess import _Guess, _guess_from_solution, _make_guess, _w0_from_guess
+from sail_nlp.exact.mesh import (
+    _error_estimates,
+    _refined_fractions,
+    _sundman_fractions,
+    _uniform_plan,
+)
+from sail_nlp.exact.result import ExactResult, explain_status
+
+
+def solve_exact(config: ExactConfig) -> ExactResult:
+    """Solve the minimum-time problem for Eq 1 on a coarse and then a fine mesh.
+
+    The NLP of each mesh is built once (per structure and mesh size) and reused by later calls,
+    so families and multi-starts pay the symbolic cost once. A failed IPOPT solve is a result with
+    ``success=False``, IPOPT's ``return_status`` and an explanation, never an exception.
+
+    Parameters
+    ----------
+    config
+        The problem, validated (see :func:`config_from_mapping`).
+
+    Returns
+    -------
+    ExactResult
+    """
+    wall0 = _time.perf_counter()
+    x0 = _canonical_initial(config)
+    term_kind = _terminal_kind(config)
+    guess = _make_guess(config, x0)
+    history: list[dict[str, Any]] = []
+    phases: list[dict[str, np.ndarray]] = []
+    n_mesh = len(config.mesh_factors)
+    # the uniform meshes of mesh_factors, then refinements of the last one
+    plan = _uniform_plan(config)
+    refinements = 0
+    i_mesh = 0
+    while i_mesh < len(plan):
+        fracs, s_col = plan[i_mesh]
+        phases, entry = _solve_mesh(config, x0, term_kind, guess, fracs, s_col, i_mesh)
+        history.append(entry)
+        final = i_mesh >= n_mesh - 1
+        i_mesh += 1
+        if not entry["success"]:
+            break
+        guess = _guess_from_solution(phases, config.beta, s_col)
+        if final:
+            may_refine = refinements < config.max_refinements
+            new = _refined_fractions(config, phases, s_col, entry, may_refine)
+            if new is not None:
+                refinements += 1
+                plan.append((new, s_col))
+    return _result(config, phases, history, wall0)
+
+
+def _solve_mesh(
+    config: ExactConfig,
+    x0: np.ndarray,
+    term_kind: str,
+    guess: _Guess,
+    fracs: list[np.ndarray],
+    s_col: int,
+    i_mesh: int,
+) -> tuple[list[dict[str, np.ndarray]], dict[str, Any]]:
+    """One IPOPT solve on mesh ``i_mesh`` (interval fractions ``fracs``, ``s_col`` points per
+    interval) started from ``guess``: the unpacked phases and the mesh-history entry."""
+    dim = 2 if config.planar else 3
+    n_mesh = len(config.mesh_factors)
+    Ns = tuple(f.size for f in fracs)
+    final = i_mesh >= n_mesh - 1
+    if config.mesh_sundman_power and i_mesh < n_mesh:
+        fracs = [
+            _sundman_fractions(guess, j, N, config.mesh_sundman_power) for j, N in enumerate(Ns)
+        ]
+    nlp = _build_nlp(
+        dim,
+        Ns,
+        s_col,
+        term_kind,
+        config.sphere is not None,
+        config.solver,
+        warm=(i_mesh > 0 and config.warm_barrier)
+        or i_mesh >= n_mesh
+        or (i_mesh == 0 and config.warm_start),
+        smooth_end=config.smooth_final_control and (i_mesh > 0 or config.warm_start),
+        fixed_end_cone=config.phases[-1].fixed_cone_deg is not None,
+    )
+    w0 = _w0_from_guess(nlp, guess, fracs)
+    t_call = _time.perf_counter()
+    sol = nlp.solver(x0=w0, p=_parameters(config, x0, fracs), **_bounds(config, nlp, x0, not final))
+    tw = _time.perf_counter() - t_call
+    st = nlp.solver.stats()
+    status = str(st.get("return_status", "Unknown"))
+    ok = bool(st.get("success", False))
+    phases = _unpack(nlp, np.asarray(sol["x"]).ravel(), fracs)
+    entry: dict[str, Any] = {
+        "n_intervals": Ns,
+        "collocation_points": s_col,
+        "refinement": max(0, i_mesh - n_mesh + 1),
+        "status": status,
+        "success": ok,
+        "iterations": int(st.get("iter_count", 0)),
+        "ipopt_time_s": tw,
+        "flight_time_tu": sum(float(ph["T"]) for ph in phases),
+    }
+    return phases, entry
+
+
+def _result(
+    config: ExactConfig,
+    phases: list[dict[str, np.ndarray]],
+    history: list[dict[str, Any]],
+    wall0: float,
+) -> ExactResult:
+    """The :class:`ExactResult` of the last mesh solved (``phases``) and the mesh ``history``."""
+    dim = 2 if config.planar else 3
+    last = history[-1] if history else {}
+    status = str(last.get("status", "Not_Run"))
+    ok = bool(last.get("success", False))
+    s_col = int(last.get("collocation_points", config.collocation_points))
+    tu_days = 1.0 / math.sqrt(config.mu)
+    T = sum(float(ph["T"]) for ph in phases)
+    max_res, dp, dv = _error_estimates(phases, config.beta, dim, s_col)
+    change = (
+        (history[-1]["flight_time_tu"] - history[-2]["flight_time_tu"]) * tu_days
+        if len(history) >= 2 and ok
+        else float("nan")
+    )
+    term = config.terminal
+    theta_end = term.theta_deg if isinstance(term, RadiusLatitudeTarget) else None
+    return ExactResult(
+        success=ok,
+        status=status,
+        message=explain_status(status),
+        flight_time_days=T * tu_days,
+        flight_time_tu=T,
+        phase_durations_days=tuple(float(ph["T"]) * tu_days for ph in phases),
+        tf_mesh_change_days=change,
+        max_defect_au=dp,
+        max_defect_vel=dv * math.sqrt(config.mu),
+        n_intervals=last.get("n_intervals", ()),
+        max_residual=max_res,
+        iterations=sum(int(h["iterations"]) for h in history),
+        ipopt_time_s=sum(float(h["ipopt_time_s"]) for h in history),
+        wall_time_s=_time.perf_counter() - wall0,
+        mesh_history=tuple(history),
+        mu=config.mu,
+        beta=config.beta,
+        planar=config.planar,
+        sphere=config.sphere,
+        theta_end_deg=theta_end,
+        phases_data=tuple(phases),
+        collocation_points=s_col if phases else config.collocation_points,
+        solver_options=config.solver,
+        versions={"casadi": ca.__version__, "numpy": np.__version__},
+    )
