@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -237,8 +238,33 @@ def test_cli_ocp_bad_input_exit_2_one_line(
     assert main(["ocp", str(f), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1
-    assert f"{f}: {key}" in err[0]
+    # one line `file:line: key: message` (sail_nlp.inputs.locate.error_line, as `validate`)
+    assert re.match(rf"error: {re.escape(str(f))}:\d+: {re.escape(key)}: ", err[0]), err[0]
     assert not out.exists()
+
+
+def test_cli_ocp_and_validate_report_a_typo_identically(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    # issue 10: `ocp` answered `planer = true` with the list of known keys, without the line
+    # number and the "did you mean" that `validate` gives; both now print the same line
+    text = KELLEY_FILE.read_text()
+    typo = text.replace("\nplanar = true", "\nplaner = true", 1)
+    assert typo != text
+    f = tmp_path / "kelley_typo.toml"
+    f.write_text(typo)
+    line = 1 + next(i for i, row in enumerate(typo.splitlines()) if row.startswith("planer"))
+    out = tmp_path / "out"
+    assert main(["ocp", str(f), "--out", str(out)]) == 2
+    ocp = capsys.readouterr()
+    assert main(["validate", str(f)]) == 2
+    validate = capsys.readouterr()
+    assert ocp.err == validate.err
+    expected = f"error: {f}:{line}: exact.planer: unknown key (did you mean 'planar'?)"
+    assert ocp.err.splitlines() == [expected]
+    assert ocp.out == validate.out == ""
+    assert not out.exists()
+    assert [p.name for p in tmp_path.iterdir()] == ["kelley_typo.toml"]
 
 
 def test_semi_analytic_single_stage_time_from_pole() -> None:

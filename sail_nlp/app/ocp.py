@@ -12,7 +12,9 @@ staged directory that replaces ``--out`` only when everything is written:
 - ``ipopt.log``: IPOPT's log of every mesh (IPOPT's ``output_file``).
 
 Exit codes (sail_nlp.app.cli): 0 solved and verified, 1 the solve failed or the verification failed,
-2 bad input (raised as :class:`sail_nlp.inputs.errors.InputError` before anything is written).
+2 bad input (an :class:`sail_nlp.inputs.errors.InputError` before anything is written, reported as
+one line ``file:line: key: message`` by :func:`sail_nlp.inputs.locate.error_line`, as
+``sail-nlp validate`` reports it).
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
-EXIT_OK, EXIT_FAILED = 0, 1
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
 def _phase_rows(config: Any, result: Any) -> list[dict[str, Any]]:
@@ -100,16 +102,23 @@ def cmd_ocp(args: argparse.Namespace) -> int:
     """Run ``sail-nlp ocp`` (``args.problem``, ``args.out``, ``args.no_verify``); exit code."""
     from sail_nlp.app import io
     from sail_nlp.exact import config_from_mapping, solve_exact
+    from sail_nlp.inputs.errors import InputError
+    from sail_nlp.inputs.locate import error_line
 
     t0 = time.perf_counter()
     source = str(args.problem)
-    raw = io.read_toml(source)
-    config = config_from_mapping(raw, source)
-    thresholds = None
-    if not args.no_verify:
-        from sail_nlp import verify
+    try:
+        raw = io.read_toml(source)
+        config = config_from_mapping(raw, source)
+        thresholds = None
+        if not args.no_verify:
+            from sail_nlp import verify
 
-        thresholds = verify.VerificationThresholds.from_mapping(raw.get("verification"), source)
+            thresholds = verify.VerificationThresholds.from_mapping(raw.get("verification"), source)
+    except InputError as exc:
+        # the same line (file:line, key, "did you mean") as `sail-nlp validate` gives
+        print(f"error: {error_line(source, exc)}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     name = config.name or Path(source).stem
     out = Path(args.out) if args.out else Path("runs") / f"{name}-exact"
     with io.staged_directory(out) as tmp:
