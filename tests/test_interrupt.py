@@ -154,3 +154,46 @@ def test_ctrl_c_ends_sail_nlp_solve_without_a_result(tmp_path: Path) -> None:
     assert not out.exists()
     assert "Solve_Succeeded" not in stdout
     assert CASADI_WARNING not in stderr
+
+
+def test_ctrl_c_ends_sail_nlp_ocp_without_a_result(tmp_path: Path) -> None:
+    """The exact-dynamics solver has the same guard: before it, an interrupted `sail-nlp ocp`
+    of the probe wrote a failed solution.json (NonIpopt_Exception_Thrown) and exited 1."""
+    out = tmp_path / "out"
+    problem = ROOT / "problems" / "exact_solar_probe.toml"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sail_nlp", "ocp", str(problem), "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=tmp_path,
+    )
+    try:
+        deadline = time.monotonic() + 120.0
+        while not _loaded(proc.pid, "libcasadi_nlpsol_ipopt") and time.monotonic() < deadline:
+            assert proc.poll() is None, proc.communicate()
+            time.sleep(0.05)
+        time.sleep(1.5)  # inside the first IPOPT solves (the probe takes ~10 s)
+        assert proc.poll() is None, "the solve ended before the interrupt (test premise)"
+        sent = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        _, stderr = proc.communicate(timeout=60.0)
+        ended = time.monotonic()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+
+    assert proc.returncode == 130, (proc.returncode, stderr)
+    assert stderr.strip() == "interrupted"
+    assert ended - sent < PROCESS_BOUND_S
+    assert not out.exists()
+    assert [p.name for p in tmp_path.iterdir()] == []  # no staged leftovers
+
+
+def _loaded(pid: int, library: str) -> bool:
+    """Whether process ``pid`` has mapped a shared library whose name contains ``library``."""
+    try:
+        return library in Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return False

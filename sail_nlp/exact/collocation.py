@@ -27,6 +27,7 @@ from sail_nlp.exact.dynamics import (
     normal_from_tilt,
     sail_dynamics_tilt,
 )
+from sail_nlp.interrupt import stop_callback
 
 
 @dataclass(frozen=True, eq=False)
@@ -333,11 +334,18 @@ def _build_nlp(
         _add_path(rows, spec, X, W, j, j == len(Ns) - 1, a_s, R_s)
         x_prev_end = X[:, M - 1]
     rows.add(_terminal_g(term_kind, x_prev_end, pt, h0, dim), "term", -1)
+    g_all = ca.vertcat(*rows.g)
     solver = ca.nlpsol(
         "exact_sail",
         "ipopt",
-        {"x": ca.vertcat(*rows.w), "p": p, "f": Tsum, "g": ca.vertcat(*rows.g)},
-        {"ipopt": _ipopt_options(opts, warm), "print_time": False, "error_on_fail": False},
+        {"x": ca.vertcat(*rows.w), "p": p, "f": Tsum, "g": g_all},
+        {
+            "ipopt": _ipopt_options(opts, warm),
+            "print_time": False,
+            "error_on_fail": False,
+            # Ctrl-C stops IPOPT at the end of an iteration (sail_nlp.interrupt)
+            "iteration_callback": stop_callback(rows.n_w, g_all.numel(), p.numel()),
+        },
     )
     nlp = _Nlp(solver, dim, Ns, s_col, rows.n_w, rows.offsets, rows.kinds, rows.phases, p.numel())
     _NLP_CACHE[key] = nlp

@@ -25,6 +25,7 @@ from sail_nlp.exact.mesh import (
     _uniform_plan,
 )
 from sail_nlp.exact.result import ExactResult, explain_status
+from sail_nlp.interrupt import Interrupt, interruptible
 
 
 def solve_exact(config: ExactConfig) -> ExactResult:
@@ -43,6 +44,12 @@ def solve_exact(config: ExactConfig) -> ExactResult:
     -------
     ExactResult
     """
+    with interruptible() as interrupt:
+        return _solve_exact(config, interrupt)
+
+
+def _solve_exact(config: ExactConfig, interrupt: Interrupt) -> ExactResult:
+    """:func:`solve_exact` inside the Ctrl-C guard (an interrupt is never a failed mesh)."""
     wall0 = _time.perf_counter()
     x0 = _canonical_initial(config)
     term_kind = _terminal_kind(config)
@@ -56,7 +63,7 @@ def solve_exact(config: ExactConfig) -> ExactResult:
     i_mesh = 0
     while i_mesh < len(plan):
         fracs, s_col = plan[i_mesh]
-        phases, entry = _solve_mesh(config, x0, term_kind, guess, fracs, s_col, i_mesh)
+        phases, entry = _solve_mesh(config, x0, term_kind, guess, fracs, s_col, i_mesh, interrupt)
         history.append(entry)
         final = i_mesh >= n_mesh - 1
         i_mesh += 1
@@ -80,6 +87,7 @@ def _solve_mesh(
     fracs: list[np.ndarray],
     s_col: int,
     i_mesh: int,
+    interrupt: Interrupt,
 ) -> tuple[list[dict[str, np.ndarray]], dict[str, Any]]:
     """One IPOPT solve on mesh ``i_mesh`` (interval fractions ``fracs``, ``s_col`` points per
     interval) started from ``guess``: the unpacked phases and the mesh-history entry."""
@@ -106,7 +114,10 @@ def _solve_mesh(
     )
     w0 = _w0_from_guess(nlp, guess, fracs)
     t_call = _time.perf_counter()
-    sol = nlp.solver(x0=w0, p=_parameters(config, x0, fracs), **_bounds(config, nlp, x0, not final))
+    bounds = _bounds(config, nlp, x0, not final)
+    with interrupt.quiet_stop():
+        sol = nlp.solver(x0=w0, p=_parameters(config, x0, fracs), **bounds)
+    interrupt.check()
     tw = _time.perf_counter() - t_call
     st = nlp.solver.stats()
     status = str(st.get("return_status", "Unknown"))
