@@ -418,11 +418,15 @@ def _sigint(
 
 @pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc (Linux)")
 def test_sigint_stops_verify(tmp_path: Path) -> None:
-    """A real Ctrl-C 2.5 s into ``verify`` (which takes about 5 s on the example trajectory)."""
+    """A real Ctrl-C into ``verify`` (about 4 s on the example trajectory), 0.3 s after SciPy's
+    integrators are loaded, i.e. while the verification runs (a fixed delay from the start
+    raced the command on an idle machine)."""
     out = tmp_path / "out"
-    code, err = _sigint(["verify", str(TRAJECTORY_FILE), "--out", str(out)], tmp_path, 2.5)
+    argv = ["verify", str(TRAJECTORY_FILE), "--out", str(out)]
+    code, err = _sigint(argv, tmp_path, 0.3, after_library="_odepack")
     assert code == 130, err
     assert one_line(err) == "interrupted"
+    assert not out.exists()  # verify writes a staged directory: nothing half-written
 
 
 @pytest.mark.skipif(not Path("/proc/self/maps").exists(), reason="needs /proc (Linux)")
