@@ -14,6 +14,7 @@ from __future__ import annotations
 import ast
 import math
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import casadi as ca
@@ -84,82 +85,93 @@ def parse_expression(
     for name in parameters:
         if name == variable or name in _FUNCTIONS or name in _CONSTANTS:
             raise InputError(source, f"{key}", f"parameter name {name!r} is reserved")
-
-    def check(node: ast.AST) -> None:
-        if isinstance(node, ast.Expression):
-            check(node.body)
-        elif isinstance(node, ast.BinOp):
-            if type(node.op) not in _BINOPS:
-                hint = " (use ** for powers)" if isinstance(node.op, ast.BitXor) else ""
-                raise InputError(
-                    source, key, f"operator {type(node.op).__name__} is not allowed{hint}"
-                )
-            check(node.left)
-            check(node.right)
-        elif isinstance(node, ast.UnaryOp):
-            if not isinstance(node.op, (ast.USub, ast.UAdd)):
-                raise InputError(source, key, f"operator {type(node.op).__name__} is not allowed")
-            check(node.operand)
-        elif isinstance(node, ast.Constant):
-            if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
-                raise InputError(source, key, f"constant {node.value!r} is not a number")
-            if not math.isfinite(_as_float(node.value)):
-                raise InputError(source, key, f"constant {_snippet(node)} is too large")
-        elif isinstance(node, ast.Name):
-            if node.id not in (variable, *parameters, *_CONSTANTS):
-                raise InputError(
-                    source,
-                    key,
-                    f"unknown name {node.id!r} (use {variable!r}, pi, or a parameter defined "
-                    f"in the file: {sorted(parameters) or 'none'})",
-                )
-        elif isinstance(node, ast.Call):
-            if not isinstance(node.func, ast.Name) or node.func.id not in _FUNCTIONS:
-                raise InputError(
-                    source,
-                    key,
-                    f"function {ast.unparse(node.func)!r} is not allowed "
-                    f"(allowed: {', '.join(sorted(_FUNCTIONS))})",
-                )
-            if len(node.args) != 1 or node.keywords:
-                raise InputError(source, key, f"{node.func.id}() takes exactly one argument")
-            check(node.args[0])
-        else:
-            raise InputError(source, key, f"{type(node).__name__} is not allowed in an expression")
-
-    check(tree)
+    where = _Where(variable, parameters, source, key)
+    _check(tree, where)
     if variable not in {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)}:
         raise InputError(source, key, f"expression {text!r} does not depend on {variable!r}")
+    _build(tree, ca.SX.sym(variable), where)  # fold the constants once, so their errors come now
+    return lambda x: _build(tree, x, where)
 
-    def build(node: ast.AST, x: Any) -> Any:
-        if isinstance(node, ast.Expression):
-            return build(node.body, x)
-        if isinstance(node, ast.BinOp):
-            left, right = build(node.left, x), build(node.right, x)
-            if isinstance(left, float) and isinstance(right, float):
-                return _fold(node, lambda: _BINOPS[type(node.op)](left, right), source, key)
-            return _BINOPS[type(node.op)](left, right)
-        if isinstance(node, ast.UnaryOp):
-            v = build(node.operand, x)
-            return -v if isinstance(node.op, ast.USub) else v
-        if isinstance(node, ast.Constant):
-            return _as_float(node.value)
-        if isinstance(node, ast.Name):
-            if node.id == variable:
-                return x
-            if node.id in _CONSTANTS:
-                return _CONSTANTS[node.id]
-            return float(parameters[node.id])
-        if isinstance(node, ast.Call):
-            fun = _FUNCTIONS[node.func.id]  # type: ignore[union-attr]
-            arg = build(node.args[0], x)
-            if isinstance(arg, float):
-                return _fold(node, lambda: float(fun(arg)), source, key)
-            return fun(arg)
-        raise AssertionError("unreachable: node was checked")  # pragma: no cover
 
-    build(tree, ca.SX.sym(variable))  # fold the constants once, so their errors come now
-    return lambda x: build(tree, x)
+@dataclass(frozen=True)
+class _Where:
+    """What an expression may name, and where it came from (for the error messages)."""
+
+    variable: str
+    parameters: Mapping[str, float]
+    source: str
+    key: str
+
+    def error(self, message: str) -> InputError:
+        return InputError(self.source, self.key, message)
+
+
+def _check(node: ast.AST, where: _Where) -> None:
+    """Refuse anything but numbers, the variable, parameters, + - * / **, and _FUNCTIONS."""
+    if isinstance(node, ast.Expression):
+        _check(node.body, where)
+    elif isinstance(node, ast.BinOp):
+        if type(node.op) not in _BINOPS:
+            hint = " (use ** for powers)" if isinstance(node.op, ast.BitXor) else ""
+            raise where.error(f"operator {type(node.op).__name__} is not allowed{hint}")
+        _check(node.left, where)
+        _check(node.right, where)
+    elif isinstance(node, ast.UnaryOp):
+        if not isinstance(node.op, (ast.USub, ast.UAdd)):
+            raise where.error(f"operator {type(node.op).__name__} is not allowed")
+        _check(node.operand, where)
+    elif isinstance(node, ast.Constant):
+        if isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
+            raise where.error(f"constant {node.value!r} is not a number")
+        if not math.isfinite(_as_float(node.value)):
+            raise where.error(f"constant {_snippet(node)} is too large")
+    elif isinstance(node, ast.Name):
+        if node.id not in (where.variable, *where.parameters, *_CONSTANTS):
+            raise where.error(
+                f"unknown name {node.id!r} (use {where.variable!r}, pi, or a parameter defined "
+                f"in the file: {sorted(where.parameters) or 'none'})"
+            )
+    elif isinstance(node, ast.Call):
+        if not isinstance(node.func, ast.Name) or node.func.id not in _FUNCTIONS:
+            raise where.error(
+                f"function {ast.unparse(node.func)!r} is not allowed "
+                f"(allowed: {', '.join(sorted(_FUNCTIONS))})"
+            )
+        if len(node.args) != 1 or node.keywords:
+            raise where.error(f"{node.func.id}() takes exactly one argument")
+        _check(node.args[0], where)
+    else:
+        raise where.error(f"{type(node).__name__} is not allowed in an expression")
+
+
+def _build(node: ast.AST, x: Any, where: _Where) -> Any:
+    """The expression of a checked tree at ``x``; constant parts are folded safely."""
+    source, key = where.source, where.key
+    if isinstance(node, ast.Expression):
+        return _build(node.body, x, where)
+    if isinstance(node, ast.BinOp):
+        left, right = _build(node.left, x, where), _build(node.right, x, where)
+        if isinstance(left, float) and isinstance(right, float):
+            return _fold(node, lambda: _BINOPS[type(node.op)](left, right), source, key)
+        return _BINOPS[type(node.op)](left, right)
+    if isinstance(node, ast.UnaryOp):
+        v = _build(node.operand, x, where)
+        return -v if isinstance(node.op, ast.USub) else v
+    if isinstance(node, ast.Constant):
+        return _as_float(node.value)
+    if isinstance(node, ast.Name):
+        if node.id == where.variable:
+            return x
+        if node.id in _CONSTANTS:
+            return _CONSTANTS[node.id]
+        return float(where.parameters[node.id])
+    if isinstance(node, ast.Call):
+        fun = _FUNCTIONS[node.func.id]  # type: ignore[union-attr]
+        arg = _build(node.args[0], x, where)
+        if isinstance(arg, float):
+            return _fold(node, lambda: float(fun(arg)), source, key)
+        return fun(arg)
+    raise AssertionError("unreachable: node was checked")  # pragma: no cover
 
 
 def _parse_bounded(text: str, source: str, key: str) -> ast.Expression:
