@@ -19,7 +19,8 @@ IPOPT_EXPLANATIONS: dict[str, str] = {
     "Infeasible_Problem_Detected": (
         "IPOPT found no point that satisfies the constraints: most likely theta_dot^2 <= 0 "
         "somewhere for every control within the bounds (the sail cannot reach theta_end on this "
-        "surface with this cone angle), or the stage-width / Eq 8 constraints cannot all hold."
+        "surface with this cone angle: its sign must suit the surface, docs/problem-files.md), "
+        "or the stage-width / Eq 8 constraints cannot all hold."
     ),
     "Maximum_Iterations_Exceeded": (
         "IPOPT hit the iteration limit before converging; raise solver.max_iter or start from "
@@ -135,6 +136,57 @@ class StartOutcome:
 
 
 @dataclass(frozen=True)
+class ActiveBound:
+    """A bound of the NLP (Eq 22) that holds with equality at the optimum, and what it costs.
+
+    ``multiplier`` is IPOPT's ``lam_x`` / ``lam_g`` for it, summed over ``entries`` (nodes, for
+    the q floor and the free law), in the NLP's units (radians for angles) and CasADi's sign:
+    positive at an upper bound, negative at a lower one. ``sensitivity`` is what a person wants
+    from it: dT/d(bound), days per unit of the file's key (``unit``), which is minus the
+    multiplier: negative means that relaxing an upper bound (raising it) shortens the flight.
+    ``stage_index`` is 0-based like ``StageResult.index`` (None for the cone); :meth:`label`
+    prints it 1-based, as the command line does.
+    """
+
+    quantity: str  # "k", "clock_angle_deg", "n_theta", "transition", "cone", "stage_width", ...
+    stage_index: int | None
+    bound: str  # the problem-file key that sets it, e.g. "control.k_max"
+    side: str  # "lower" | "upper"
+    value: float  # the bound, in the file's unit
+    unit: str  # "" or "deg"
+    multiplier: float
+    sensitivity: float
+    entries: int = 1
+    of_entries: int = 1
+
+    def label(self) -> str:
+        """One line for a person: ``k1 = k_max 3 (dT/dk_max = -12.3 d)``."""
+        key = self.bound.rsplit(".", 1)[-1]
+        unit = f" {self.unit}" if self.unit else ""
+        stage = "" if self.stage_index is None else str(self.stage_index + 1)
+        where = f"at {self.entries} of {self.of_entries} nodes of stage {stage}"
+        text = {
+            "k": f"k{stage} = {key} {self.value:.10g}",
+            "clock_angle_deg": f"clock angle {stage} = {key} {self.value:.10g} deg",
+            "n_theta": f"n_theta = {'+' if self.side == 'upper' else '-'}|sin(alpha)| {where}",
+            "transition": f"start of stage {stage} = {key} {self.value:.10g} deg",
+            "cone": f"cone = {key} {self.value:.10g} deg",
+            "stage_width": f"stage {stage} width = {key} {self.value:.10g} deg",
+            "q": f"q = {key} {self.value:.10g} {where} (theta_dot^2 at its floor, Eq 9)",
+            "lrl_j": f"Eq 8 J = 0 at the start of stage {stage}",
+        }.get(self.quantity, f"{self.quantity} = {key} {self.value:.10g}{unit}")
+        per = f" d/{self.unit}" if self.unit else " d"
+        name = key if "." in self.bound else "(bound)"
+        return f"{text} (dT/d{name} = {self.sensitivity:+.3g}{per})"
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["label"] = self.label()
+        d["sensitivity_unit"] = f"d/{self.unit}" if self.unit else "d"
+        return d
+
+
+@dataclass(frozen=True)
 class SolveResult:
     """The optimized multi-stage trajectory (``sail-nlp solve``)."""
 
@@ -151,3 +203,5 @@ class SolveResult:
     local_optima: tuple[LocalOptimum, ...]
     solver_options: dict[str, Any] = field(default_factory=dict)
     seed: int = 0
+    #: bounds active at the best optimum (empty when no start converged)
+    active_bounds: tuple[ActiveBound, ...] = ()

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from sail_nlp.interrupt import Interrupt, interruptible, stop_callback
+from sail_nlp.surface.active_bounds import active_bounds
 
 # layout_of, make_design, parameters_of, transcription_of and sample_trajectory are imported
 # from here by the app, scripts and tests, as before the split
@@ -107,8 +108,8 @@ def _evaluate_design(
         status = "Trajectory_Does_Not_Exist"
         message = (
             "theta_dot^2 <= 0 at some quadrature nodes of stage(s) "
-            f"{', '.join(str(b) for b in bad)} (Eq 9): with these controls the sail cannot move "
-            "monotonically in theta on this surface, so Eq 12 has no real value."
+            f"{', '.join(str(b + 1) for b in bad)} (Eq 9): with these controls the sail cannot "
+            "move monotonically in theta on this surface, so Eq 12 has no real value."
         )
     return EvaluationResult(
         success=feasible,
@@ -329,6 +330,8 @@ class _StartsRun:
     iterations: int = 0
     ipopt_time: float = 0.0
     statuses: list[str] = field(default_factory=list)
+    #: per converged start: IPOPT's x, g, lam_x, lam_g (for the active bounds of the best)
+    duals: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
 
 
 def _run_starts(
@@ -372,6 +375,7 @@ def _run_starts(
         if ok and sol is not None:
             x = np.asarray(sol["x"]).ravel()
             run.found.append((float(sol["f"]), x[: layout.n_design], index))
+            run.duals[index] = {k: np.asarray(sol[k]).ravel() for k in ("x", "g", "lam_x", "lam_g")}
         run.outcomes.append(StartOutcome(index, origin, ok, status, iters, value))
         if progress is not None:
             progress(index + 1, len(starts), min((f[0] for f in run.found), default=None))
@@ -426,6 +430,9 @@ def _best_optimum(
             evaluation=evaluation,
             design=tuple(float(v) for v in best_design),
             local_optima=tuple(optima),
+            active_bounds=active_bounds(
+                problem, layout, _bounds(problem, layout), run.duals[best_index]
+            ),
             **common,
         ),
         traj,
