@@ -49,7 +49,9 @@ def test_solve_writes_a_complete_solution(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "run"
-    assert main(["solve", str(PROBE_FILE), "--stages", "2", "--out", str(out)]) == 0
+    # 3: converged but does not fly (sail_nlp.app.verdict); the semi-analytic trajectories fail
+    # the Eq 1 check (docs/verification.md)
+    assert main(["solve", str(PROBE_FILE), "--stages", "2", "--out", str(out)]) == 3
     doc = json.loads((out / "solution.json").read_text())
     assert doc["success"] is True
     for key in (

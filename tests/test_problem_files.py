@@ -44,9 +44,9 @@ def quick_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[int,
 @pytest.mark.parametrize("name", PAPER_FILES)
 def test_quick_run_of_each_paper_file(name: str, quick_runs: dict[str, tuple[int, Path]]) -> None:
     rc, out = quick_runs[name]
-    # 1, not 0: the semi-analytic trajectories fail the independent Eq 1 check
-    # (docs/verification.md)
-    assert rc == 1
+    # 3 (converged, does not fly; sail_nlp.app.verdict), not 0: the semi-analytic trajectories
+    # fail the independent Eq 1 check (docs/verification.md)
+    assert rc == 3
     family = json.loads((out / "family.json").read_text())
     assert family["success"] is True
     for member in family["members"]:
@@ -56,7 +56,7 @@ def test_quick_run_of_each_paper_file(name: str, quick_runs: dict[str, tuple[int
         assert (folder / "solution.json").is_file()
         assert (folder / "trajectory.csv").is_file()
         assert (folder / "verification.json").is_file()
-    assert rc == (0 if family["verification_passed"] else 1)
+    assert rc == (0 if family["verification_passed"] else 3)
 
 
 def test_fig3_constant_clock_exists_to_the_end(quick_runs: dict[str, tuple[int, Path]]) -> None:

@@ -199,7 +199,9 @@ def small_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, Path]:
 
 def test_report_links_and_images_exist(small_run: tuple[int, Path]) -> None:
     rc, out = small_run
-    assert rc == 1  # the semi-analytic trajectories fail the Eq 1 check (docs/verification.md)
+    # 3 = converged, does not fly (sail_nlp.app.verdict): the semi-analytic trajectories fail
+    # the Eq 1 check (docs/verification.md)
+    assert rc == 3
     md = (out / "report.md").read_text()
     links = re.findall(r"\]\(([^)]+)\)", md)
     assert any(link.endswith(".png") for link in links)
@@ -227,7 +229,7 @@ def test_family_members_and_existence_limit(small_run: tuple[int, Path]) -> None
     assert k2["theta_drawn_deg"] == pytest.approx(k2["theta_exists_deg"] - 0.5)
     sol = json.loads((out / k2["folder"] / "solution.json").read_text())
     assert sol["trajectory"]["theta_end"] == pytest.approx(np.radians(k2["theta_drawn_deg"]))
-    assert rc == (0 if family["verification_passed"] else 1)
+    assert rc == (0 if family["verification_passed"] else 3)
 
 
 def test_trajectory_csv_long_format(small_run: tuple[int, Path]) -> None:
@@ -247,14 +249,16 @@ def test_trajectory_csv_long_format(small_run: tuple[int, Path]) -> None:
 def test_solve_mode_writes_ipopt_log_and_verification(tmp_path: Path) -> None:
     out = tmp_path / "probe"
     rc = main(["run", str(PROBE), "--quick", "--stages", "2", "--out", str(out)])
-    assert rc == 1  # the semi-analytic trajectories fail the Eq 1 check (docs/verification.md)
+    # 3 = converged, does not fly (sail_nlp.app.verdict): the semi-analytic trajectories fail
+    # the Eq 1 check (docs/verification.md)
+    assert rc == 3
     names = {p.name for p in out.iterdir()}
     expected = {"solution.json", "verification.json", "verification.md", "ipopt.log"}
     assert expected | {"trajectory.csv", "report.md", "report.html", "figures"} <= names
     assert "Ipopt" in (out / "ipopt.log").read_text()
     sol = json.loads((out / "solution.json").read_text())
     assert sol["success"] and len(sol["stages"]) == 2
-    assert rc == (0 if sol["verification"]["passed"] else 1)
+    assert rc == (0 if sol["verification"]["passed"] else 3)
     for fig in ("trajectories_3d.png", "coordinates.png", "velocity_profiles.png"):
         assert (out / "figures" / fig).stat().st_size > 10_000
 

@@ -28,10 +28,11 @@ def test_example_trajectory_passes(tmp_path: Path) -> None:
         assert name in md
 
 
-def test_semi_analytic_solution_fails_and_exits_1(tmp_path: Path) -> None:
+def test_semi_analytic_solution_fails_and_exits_3(tmp_path: Path) -> None:
     run = tmp_path / "run"
     main(["solve", str(PROBE_FILE), "--out", str(run), "--no-verify"])
-    assert main(["verify", str(run / "solution.json"), "--out", str(tmp_path / "v")]) == 1
+    # 3: does not fly (Eq 1 not satisfied), the exit code of sail_nlp.app.verdict
+    assert main(["verify", str(run / "solution.json"), "--out", str(tmp_path / "v")]) == 3
     report = json.loads((tmp_path / "v" / "verification.json").read_text())
     assert report["passed"] is False
     names = {c["name"] for c in report["checks"] if not c["passed"]}

@@ -1,8 +1,10 @@
 """The ``sail-nlp`` command line (the outer edge: argument parsing, files, exit codes).
 
-Exit codes: 0 success; 1 the solve failed, is infeasible, or the verification failed;
-2 bad input (one line naming the file and the key, or the flag, nothing written); 130
-interrupted (Ctrl-C: one line ``interrupted``).
+Every result is printed with two words, the solver outcome and the physical verdict
+(:mod:`sail_nlp.app.verdict`), and ``solve``, ``run``, ``ocp`` and ``verify`` share its exit
+codes: 0 converged and flies (or not checked); 1 the solver failed; 2 bad input (one line
+naming the file and the key, or the flag, nothing written); 3 converged but does not fly (Eq 1
+not satisfied); 130 interrupted (Ctrl-C: one line ``interrupted``).
 """
 
 from __future__ import annotations
@@ -15,10 +17,20 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from sail_nlp.app.verdict import (
+    EXIT_BAD_INPUT,
+    EXIT_CODES_HELP,
+    EXIT_INTERRUPTED,
+    EXIT_OK,
+    EXIT_SOLVER_FAILED,
+    both_words,
+    exit_code,
+    physical_verdict,
+)
 from sail_nlp.inputs.errors import InputError
 from sail_nlp.inputs.locate import error_line
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_FAILED = EXIT_SOLVER_FAILED
 #: What ``verify`` writes (beside FILE without --out, where only these may be replaced).
 VERIFY_FILES = (
     "verification.json",
@@ -172,11 +184,26 @@ def cmd_solve(args: argparse.Namespace) -> int:
             io.write_json(tmp / "verification.json", report.to_dict())
             io.write_text(tmp / "verification.md", render_markdown(report, {}))
     _print_summary(doc, out)
-    return EXIT_OK if result.success else EXIT_FAILED
+    return exit_code(result.success, doc["flies"])
 
 
 def _print_summary(doc: dict[str, Any], out: Path) -> None:
-    lines = [f"{'ok' if doc['success'] else 'FAILED'}: {doc['status']}: {doc['message']}"]
+    """The solve's lines: both verdicts first, then the numbers and the active bounds."""
+    ver = doc.get("verification")
+    flies = doc["flies"]
+    detail = ""
+    if flies is False and ver is not None:
+        failed = ver.get("failed_checks", [])
+        names = ", ".join(failed[:3]) + (f" and {len(failed) - 3} more" if len(failed) > 3 else "")
+        detail = f": {len(failed)} check(s) fail ({names}); see verification.md"
+    elif flies is not None:
+        detail = "; see verification.md"
+    lines = [
+        f"{both_words(doc['success'], flies)}: {doc['status']}: {doc['message']}",
+        f"physical verdict: {physical_verdict(flies)}{detail}"
+        if doc["success"]
+        else "physical verdict: not checked (no trajectory)",
+    ]
     if doc["flight_time_days"] is not None:
         qe = doc["quadrature_error_days"]
         lines.append(
@@ -189,13 +216,17 @@ def _print_summary(doc: dict[str, Any], out: Path) -> None:
                 f"  stage {s['index'] + 1}: {ctl}theta {s['theta_start_deg']:.3f} -> "
                 f"{s['theta_end_deg']:.3f} deg, {s['flight_time_days']:.4f} d"
             )
-    ver = doc.get("verification")
-    if ver is not None:
-        lines.append(
-            f"verification: {'passed' if ver.get('passed') else 'FAILED'} (see verification.md)"
-        )
+    if doc["success"]:
+        lines.append(active_bounds_line(doc.get("active_bounds") or []))
     lines.append(f"wrote {out / 'solution.json'}")
     print("\n".join(lines))
+
+
+def active_bounds_line(bounds: Sequence[dict[str, Any]]) -> str:
+    """``active bounds: k1 = k_max 3 (dT/dk_max = -28 d); ...`` or ``active bounds: none``."""
+    if not bounds:
+        return "active bounds: none"
+    return "active bounds: " + "; ".join(b["label"] for b in bounds)
 
 
 def cmd_verify(args: argparse.Namespace) -> int:
@@ -242,9 +273,10 @@ def cmd_verify(args: argparse.Namespace) -> int:
         io.write_json(tmp / "verification.json", report.to_dict())
         io.write_text(tmp / "verification.md", verify.render_markdown(report, figures))
     print(
-        f"verification {'passed' if report.passed else 'FAILED'}; wrote {out / 'verification.md'}"
+        f"verification {'passed' if report.passed else 'FAILED'}: "
+        f"{physical_verdict(report.passed)}; wrote {out / 'verification.md'}"
     )
-    return EXIT_OK if report.passed else EXIT_FAILED
+    return exit_code(True, report.passed)
 
 
 def _verification_figures(report: Any, out: Path) -> dict[str, str]:
@@ -282,7 +314,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True)
 
-    p = sub.add_parser("solve", help="minimize the flight time of a problem file")
+    p = sub.add_parser(
+        "solve", help="minimize the flight time of a problem file", epilog=EXIT_CODES_HELP
+    )
     p.add_argument("problem", help="problem file (TOML)")
     p.add_argument("--stages", type=int, help="number of stages (overrides control.stages)")
     p.add_argument("--out", help="output directory (default runs/NAME-Nstage)")
@@ -297,7 +331,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--stages", type=int, help="number of stages (default: from --k)")
     p.set_defaults(func=cmd_evaluate)
 
-    p = sub.add_parser("verify", help="check a trajectory against Eq 1 (independent integration)")
+    p = sub.add_parser(
+        "verify",
+        help="check a trajectory against Eq 1 (independent integration)",
+        epilog=EXIT_CODES_HELP,
+    )
     p.add_argument("file", help="solution.json or trajectory file (docs/trajectory-schema.md)")
     p.add_argument("--out", help="output directory (default: beside FILE)")
     p.add_argument("--problem", help="problem file whose [verification] thresholds to use")
@@ -309,7 +347,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("problem", help="problem file (TOML)")
     p.set_defaults(func=_lazy("sail_nlp.app.run", "cmd_validate"))
 
-    p = sub.add_parser("run", help="do what the file asks (evaluate, family or solve) and report")
+    p = sub.add_parser(
+        "run",
+        help="do what the file asks (evaluate, family or solve) and report",
+        epilog=EXIT_CODES_HELP,
+    )
     p.add_argument("problem", help="problem file (TOML)")
     p.add_argument("--out", help="report directory (default runs/NAME)")
     p.add_argument("--stages", type=int, help="number of stages (overrides control.stages)")
@@ -324,7 +366,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--resume", action="store_true", help="skip points already in the output")
     p.set_defaults(func=_lazy("sail_nlp.app.sweep", "cmd_sweep"))
 
-    p = sub.add_parser("ocp", help="exact-dynamics minimum-time solve of Eq 1 ([exact] table)")
+    p = sub.add_parser(
+        "ocp",
+        help="exact-dynamics minimum-time solve of Eq 1 ([exact] table)",
+        epilog=EXIT_CODES_HELP,
+    )
     p.add_argument("problem", help="problem file (TOML) with an [exact] table")
     p.add_argument("--out", help="output directory (default runs/NAME-exact)")
     p.add_argument("--no-verify", action="store_true", help="skip the independent verification")

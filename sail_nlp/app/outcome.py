@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from sail_nlp.app.verdict import both_words, solver_outcome
 from sail_nlp.surface.spec import Problem
 
 CSV_HEADER = [
@@ -60,10 +61,23 @@ class MemberOutcome:
     wall_time_s: float = 0.0
     folder: str = ""
     files: dict[str, str] = field(default_factory=dict)
+    #: solve mode: the bounds active at the optimum (solution.json's ``active_bounds``)
+    active_bounds: list[dict[str, Any]] = field(default_factory=list)
 
     @property
     def verified(self) -> bool | None:
+        """The physical verdict: True flies, False does not fly, None not checked."""
         return None if self.verification is None else bool(self.verification.passed)
+
+    @property
+    def outcome(self) -> str:
+        """The solver outcome: ``converged`` / ``evaluated`` / ``failed``."""
+        return solver_outcome(self.success, evaluated=self.mode == "evaluate")
+
+    @property
+    def verdicts(self) -> str:
+        """Both words: ``converged, does not fly``."""
+        return both_words(self.success, self.verified, evaluated=self.mode == "evaluate")
 
 
 def trajectory_rows(trajectory: Mapping[str, Any]) -> list[list[Any]]:

@@ -11,6 +11,7 @@ import sys
 from importlib import metadata
 from typing import Any
 
+from sail_nlp.app.verdict import physical_verdict, solver_outcome
 from sail_nlp.surface.results import EvaluationResult, SolveResult
 from sail_nlp.surface.spec import Problem
 
@@ -62,8 +63,14 @@ def solution_document(
     traj = None
     if trajectory is not None:
         traj = {k: v for k, v in trajectory.items() if not k.startswith("_")}
+    flies = None if verification is None or not result.success else verification.get("passed")
     return {
         "kind": "sail_nlp.solution/1",
+        # the two verdicts (sail_nlp.app.verdict): the solver's outcome is solver.outcome
+        # ("success" is the solver's alone, as before); this is the physical one
+        "physical_verdict": physical_verdict(flies),
+        "flies": flies,
+        "active_bounds": [b.to_dict() for b in result.active_bounds],
         "success": result.success,
         "status": result.status,
         "message": result.message,
@@ -99,6 +106,8 @@ def solution_document(
         "build_time_s": result.build_time_s,
         "problem": problem_record(problem),
         "solver": {
+            "outcome": solver_outcome(result.success),
+            "status": result.status,
             "name": "ipopt",
             "interface": "casadi.nlpsol",
             "options": result.solver_options,

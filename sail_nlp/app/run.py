@@ -8,8 +8,10 @@ asked, :mod:`sail_nlp.app.limits`), verified (:mod:`sail_nlp.verify`), written t
 to Markdown and HTML (:mod:`sail_nlp.app.render`).
 
 The run writes a report directory through :func:`sail_nlp.app.io.staged_directory`, so a re-run
-never leaves a mix of old and new files. Exit codes: 0 success; 1 a solve or evaluation failed,
-or the independent verification (:mod:`sail_nlp.verify`) failed; 2 bad input (nothing written).
+never leaves a mix of old and new files. Exit codes (:mod:`sail_nlp.app.verdict`, the worst
+member's): 0 every member converged (or was evaluated) and flies or was not checked; 1 a solve
+or evaluation failed; 2 bad input (nothing written); 3 all converged, but the independent
+verification (:mod:`sail_nlp.verify`) finds that some do not fly (Eq 1 not satisfied).
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from sail_nlp.app import verdict
 from sail_nlp.app.limits import (
     clock_angle_limit,
     existence_limit,
@@ -30,7 +33,7 @@ from sail_nlp.app.limits import (
 from sail_nlp.app.outcome import CSV_HEADER, MemberOutcome, legend_label, write_member
 from sail_nlp.app.progress import ProgressLine
 from sail_nlp.app.render import render_html_report, render_markdown_report
-from sail_nlp.app.run_report import build_report, family_document, report_figures, verdict
+from sail_nlp.app.run_report import build_report, family_document, member_line, report_figures
 from sail_nlp.app.runfile import (
     FamilySpec,
     ReportSpec,
@@ -44,7 +47,11 @@ from sail_nlp.inputs.errors import InputError
 from sail_nlp.inputs.locate import describe_input_error, error_line, key_line_numbers, line_of_key
 from sail_nlp.surface.spec import Problem, parse_problem
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = (
+    verdict.EXIT_OK,
+    verdict.EXIT_SOLVER_FAILED,
+    verdict.EXIT_BAD_INPUT,
+)
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
@@ -103,6 +110,11 @@ def run_evaluate(
     doc["theta_drawn_deg"] = drawn
     doc["limit_note"] = end.note
     doc["verification"] = verification.summary() if verification is not None else None
+    # the two verdicts, as solution.json has them (nothing is optimized: "evaluated")
+    flies = None if verification is None else bool(verification.passed)
+    doc["outcome"] = verdict.solver_outcome(bool(result.success), evaluated=True)
+    doc["physical_verdict"] = verdict.physical_verdict(flies)
+    doc["flies"] = flies
     doc["trajectory"] = trajectory
     return MemberOutcome(
         label=label or problem.name,
@@ -169,6 +181,7 @@ def run_solve(
         stages=[s.to_dict() for s in ev.stages] if ev else [],
         document=doc,
         trajectory=doc.get("trajectory"),
+        active_bounds=doc["active_bounds"],
         theta_end_file_deg=problem.trajectory.theta_end_deg,
         theta_drawn_deg=problem.trajectory.theta_end_deg,
         verification=verification,
@@ -234,8 +247,10 @@ def execute(
 def cmd_run(args: argparse.Namespace) -> int:
     """``sail-nlp run FILE [--out DIR] [--stages N] [--quick]``: do what the file asks and report.
 
-    Returns 0 if every evaluation/solve succeeded and (when run) every verification passed, 1
-    otherwise, 2 for bad input (one line on stderr; nothing written).
+    Prints one line per member with both verdicts (solver outcome, physical verdict) and its
+    active bounds. Returns the worst member's exit code (:func:`sail_nlp.app.verdict.exit_code`):
+    0 converged and flies (or not checked), 1 a solve or evaluation failed, 3 converged but
+    does not fly; 2 for bad input (one line on stderr; nothing written).
     """
     path = str(args.problem)
     quick = bool(getattr(args, "quick", False))
@@ -253,16 +268,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     assert run_file.problem is not None
     out = Path(args.out) if getattr(args, "out", None) else Path("runs") / run_file.problem.name
     outcomes = write_run(run_file, out, quick=quick)
-    ok = all(o.success for o in outcomes) and all(o.verified is not False for o in outcomes)
     for o in outcomes:
-        ft = "-" if o.flight_time_days is None else f"{o.flight_time_days:.4f} d"
-        name = o.label
-        print(
-            f"{'ok' if o.success else 'FAILED'}: {name}: {o.status}, flight time {ft}, drawn to "
-            f"{o.theta_drawn_deg:.3f} deg, verification {verdict(o)}"
-        )
+        print(member_line(o))
     print(f"wrote {out / 'report.html'}")
-    return EXIT_OK if ok else EXIT_FAILED
+    return verdict.worst_exit_code(verdict.exit_code(o.success, o.verified) for o in outcomes)
 
 
 def write_run(

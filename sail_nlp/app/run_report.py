@@ -16,6 +16,16 @@ from typing import Any
 from sail_nlp.app.outcome import MemberOutcome, legend_label
 from sail_nlp.app.render import Block
 from sail_nlp.app.runfile import FamilySpec, RunFile
+from sail_nlp.app.verdict import (
+    CONVERGED,
+    DOES_NOT_FLY,
+    EVALUATED,
+    FAILED,
+    FLIES,
+    NOT_CHECKED,
+    flies_word,
+    physical_verdict,
+)
 from sail_nlp.surface.spec import Problem
 
 
@@ -39,10 +49,29 @@ def _transitions_text(outcome: MemberOutcome) -> str:
     return ", ".join(f"{s['theta_start_deg']:.3f}" for s in outcome.stages[1:])
 
 
-def verdict(outcome: MemberOutcome) -> str:
-    if outcome.verification is None:
-        return "not run"
-    return "passed" if outcome.verification.passed else "FAILED"
+def physical_word(outcome: MemberOutcome) -> str:
+    """``flies`` / ``does not fly`` / ``not checked`` (the verification of Eq 1)."""
+    return flies_word(outcome.verified if outcome.success else None)
+
+
+def active_bounds_text(outcome: MemberOutcome) -> str:
+    """The member's active bounds, ``; ``-separated (``none`` for a solve without any)."""
+    if outcome.mode != "solve" or not outcome.success:
+        return "-"
+    return "; ".join(b["label"] for b in outcome.active_bounds) or "none"
+
+
+def member_line(outcome: MemberOutcome) -> str:
+    """The command-line line of one member: both verdicts first, then the numbers."""
+    o = outcome
+    ft = "-" if o.flight_time_days is None else f"{o.flight_time_days:.4f} d"
+    line = (
+        f"{o.verdicts}: {o.label}: {o.status}, flight time {ft}, drawn to "
+        f"{o.theta_drawn_deg:.3f} deg"
+    )
+    if o.mode == "solve" and o.success:
+        line += f"; active bounds: {active_bounds_text(o)}"
+    return line
 
 
 def _problem_summary(problem: Problem, run_file: RunFile, quick: bool) -> list[str]:
@@ -71,13 +100,14 @@ def _problem_summary(problem: Problem, run_file: RunFile, quick: bool) -> list[s
 
 
 def _results_table(outcomes: Sequence[MemberOutcome], family: FamilySpec | None) -> Block:
-    header = [family.label if family else "case", "status", "flight time [d]", "quad. error [d]"]
+    header = [family.label if family else "case", "solver", "flight time [d]", "quad. error [d]"]
     header += [
         "controls",
         "transitions [deg]",
         "theta_dot^2 > 0 up to [deg]",
         "drawn to [deg]",
-        "verification",
+        "physical verdict",
+        "active bounds",
     ]
     rows = []
     for o in outcomes:
@@ -94,34 +124,88 @@ def _results_table(outcomes: Sequence[MemberOutcome], family: FamilySpec | None)
         rows.append(
             [
                 first,
-                o.status,
+                f"{o.outcome} ({o.status})",
                 _fmt(o.flight_time_days),
                 "-" if qe is None else f"{qe:.1e}",
                 _controls_text(o),
                 _transitions_text(o),
                 exists,
                 f"{o.theta_drawn_deg:.3f}",
-                verdict(o),
+                physical_word(o),
+                active_bounds_text(o),
             ]
         )
     return ("table", header, rows)
 
 
-def _verdict_text(outcomes: Sequence[MemberOutcome]) -> str:
+def verdict_heading(outcomes: Sequence[MemberOutcome]) -> str:
+    """The report's verdict heading, both words: ``Verdict: converged, does not fly``.
+
+    For a family with mixed results the words become counts: ``3 of 4 converged, 1 of 3 fly``.
+    """
     n = len(outcomes)
-    ok = sum(o.success for o in outcomes)
-    verified = [o for o in outcomes if o.verification is not None]
-    passed = sum(bool(o.verification.passed) for o in verified)
-    parts = [f"**{'OK' if ok == n else 'FAILED'}**: {ok} of {n} trajectories evaluated or solved"]
-    if verified:
-        word = "PASSED" if passed == len(verified) else "FAILED"
+    done = [o for o in outcomes if o.success]
+    word = EVALUATED if all(o.mode == "evaluate" for o in outcomes) else CONVERGED
+    if len(done) == n:
+        solver = word
+    elif not done:
+        solver = FAILED
+    else:
+        solver = f"{len(done)} of {n} {word}"
+    checked = [o for o in done if o.verified is not None]
+    flying = sum(bool(o.verified) for o in checked)
+    if not checked:
+        physical = NOT_CHECKED
+    elif flying == len(checked) == len(done):
+        physical = FLIES
+    elif flying == 0:
+        physical = DOES_NOT_FLY
+    else:
+        physical = f"{flying} of {len(checked)} fly"
+    return f"Verdict: {solver}, {physical}"
+
+
+def _verdict_text(outcomes: Sequence[MemberOutcome]) -> str:
+    """The paragraph under the verdict heading: what each of the two words counts."""
+    n = len(outcomes)
+    done = [o for o in outcomes if o.success]
+    checked = [o for o in done if o.verified is not None]
+    flying = sum(bool(o.verified) for o in checked)
+    evaluated = all(o.mode == "evaluate" for o in outcomes)
+    parts = [
+        f"Solver outcome: {len(done)} of {n} trajectories "
+        + ("evaluated (Eq 12 at the file's controls)" if evaluated else "converged (IPOPT, Eq 22)")
+    ]
+    if checked:
         parts.append(
-            f"**verification against Eq 1: {word}** ({passed} of {len(verified)} pass the "
-            "independent re-integration of Eq 1, sail_nlp.verify)"
+            f"physical verdict, from the independent verification against Eq 1 "
+            f"(sail_nlp.verify): {flying} of {len(checked)} fly"
+            + (
+                "; a trajectory that does not fly is one of the semi-analytic model (Eqs 9-12) "
+                "that does not satisfy Eq 1"
+                if flying < len(checked)
+                else ""
+            )
         )
     else:
-        parts.append("verification not run")
+        parts.append("physical verdict: not checked (no verification against Eq 1)")
     return "; ".join(parts) + "."
+
+
+def _active_bounds_text(outcomes: Sequence[MemberOutcome]) -> str | None:
+    """A warning paragraph when a bound decides an optimum (relaxing it changes the answer)."""
+    hits = [o for o in outcomes if o.mode == "solve" and o.success and o.active_bounds]
+    if not hits:
+        return None
+    items = [
+        (f"{o.value:g}: " if o.value is not None else "") + active_bounds_text(o) for o in hits
+    ]
+    return (
+        "**Active bounds decide the optimum** (dT/d(bound) is minus IPOPT's multiplier: "
+        "relaxing a bound by one unit changes the flight time by about that much): "
+        + " | ".join(items)
+        + "."
+    )
 
 
 def _failed_checks_text(outcomes: Sequence[MemberOutcome]) -> str | None:
@@ -222,10 +306,15 @@ def family_document(
         "member_mode": fam.member_mode,
         "success": all(o.success for o in outcomes),
         "verification_passed": all(o.verified is not False for o in outcomes),
+        "verdict": verdict_heading(outcomes),
         "members": [
             {
                 "value": o.value,
                 "folder": o.folder,
+                "outcome": o.outcome,
+                "physical_verdict": physical_verdict(o.verified if o.success else None),
+                "flies": o.verified if o.success else None,
+                "active_bounds": o.active_bounds,
                 "success": o.success,
                 "status": o.status,
                 "message": o.message,
@@ -261,7 +350,11 @@ def build_report(
     blocks: list[Block] = [("h1", title)]
     if problem.description:
         blocks.append(("p", problem.description))
+    blocks.append(("h2", verdict_heading(outcomes)))
     blocks.append(("p", _verdict_text(outcomes)))
+    bounds = _active_bounds_text(outcomes)
+    if bounds:
+        blocks.append(("p", bounds))
     blocks.append(("list", _problem_summary(problem, run_file, quick)))
     blocks.append(("h2", "Results"))
     blocks.append(_results_table(outcomes, run_file.family))
@@ -305,11 +398,12 @@ def _file_links(outcomes: Sequence[MemberOutcome]) -> list[str]:
 
 def _verification_section(v: Any) -> list[Block]:
     """A single trajectory's verification verdict and figures (written by its member)."""
-    blocks: list[Block] = [("h2", "Verification")]
+    blocks: list[Block] = [("h2", f"Verification: {flies_word(bool(v.passed))}")]
+    failed = "" if v.passed else f"; {len(v.failed)} check(s) fail"
     blocks.append(
         (
             "p",
-            f"Verdict: **{'PASSED' if v.passed else 'FAILED'}**; "
+            f"Physical verdict: **{physical_verdict(bool(v.passed))}**{failed}; "
             "details in [verification.md](verification.md).",
         )
     )
@@ -318,4 +412,12 @@ def _verification_section(v: Any) -> list[Block]:
     return blocks
 
 
-__all__ = ["build_report", "family_document", "report_figures", "verdict"]
+__all__ = [
+    "active_bounds_text",
+    "build_report",
+    "family_document",
+    "member_line",
+    "physical_word",
+    "report_figures",
+    "verdict_heading",
+]

@@ -1,4 +1,9 @@
-"""``verification.md``: the verdict, the table of checks and the figures, as Markdown text."""
+"""``verification.md``: the verdict, the table of checks and the figures, as Markdown text.
+
+The verdict says PASSED / FAILED and the physical words of sail_nlp.app.verdict (``flies`` /
+``does not fly``); stage numbers are 1-based, as the command line prints them (the JSON keeps
+the trajectory schema's 0-based ``stage`` values).
+"""
 
 from __future__ import annotations
 
@@ -24,12 +29,15 @@ def render_markdown(report: VerificationReport, figure_names: Mapping[str, str])
     lines = ["# Verification against Eq 1", ""]
     if report.passed:
         lines.append(
-            f"**Verdict: PASSED** - all {sum(c.decides for c in report.checks)} "
-            "deciding checks pass."
+            f"**Verdict: PASSED** - flies (Eq 1 satisfied): all "
+            f"{sum(c.decides for c in report.checks)} deciding checks pass."
         )
     else:
         names = ", ".join(f"`{c.name}`" for c in report.failed)
-        lines.append(f"**Verdict: FAILED** - {len(report.failed)} check(s) fail: {names}.")
+        lines.append(
+            f"**Verdict: FAILED** - does not fly (Eq 1 not satisfied): {len(report.failed)} "
+            f"check(s) fail: {names}."
+        )
     lines += [
         "",
         "Eq 1 with the ideal-sail force along the sail normal (NOTES item 1): "
@@ -60,10 +68,15 @@ def render_markdown(report: VerificationReport, figure_names: Mapping[str, str])
         ]
         for d in measured:
             lines.append(
-                f"| {d['stage']} | {d['time']:.6g} | {math.degrees(d['theta_rad']):.6g} | "
+                f"| {d['stage'] + 1} | {d['time']:.6g} | {math.degrees(d['theta_rad']):.6g} | "
                 f"{_fmt(d['delta_v_au_per_day'])} | {_fmt(d['delta_v_rel'])} |"
             )
     if figure_names:
         lines += ["", "## Figures", ""]
         lines += [f"![{caption}]({name})" for caption, name in figure_names.items()]
+    else:
+        lines += [
+            "",
+            "No figures here: `sail-nlp verify solution.json` (in this folder) draws them.",
+        ]
     return "\n".join(lines) + "\n"
