@@ -40,6 +40,7 @@ _RESULT_COLUMNS = (
     "controls",
     "transitions_deg",
     "stage_times_days",
+    "active_bounds",
     "verification_passed",
     "verification_failed",
     "message",
@@ -49,7 +50,15 @@ _RESULT_COLUMNS = (
 )
 #: Columns that depend on the scheduling, not on the inputs.
 SCHEDULING_COLUMNS = ("wall_time_s", "worker", "builds")
-_JSON_COLUMNS = ("controls", "transitions_deg", "stage_times_days", "verification_failed")
+#: ``active_bounds``: the labels of the bounds active at the optimum ([] none; empty cell: the
+#: point did not converge), e.g. ``["k1 = k_max 3 (dT/dk_max = -28 d)"]``.
+_JSON_COLUMNS = (
+    "controls",
+    "transitions_deg",
+    "stage_times_days",
+    "active_bounds",
+    "verification_failed",
+)
 
 
 def csv_columns(parameters: Sequence[str]) -> list[str]:

@@ -107,6 +107,7 @@ def _solve_point(task: Mapping[str, Any]) -> dict[str, Any]:
         "controls": [s.control for s in ev.stages] if ev else [],
         "transitions_deg": [s.theta_start_deg for s in ev.stages[1:]] if ev else [],
         "stage_times_days": [s.flight_time_days for s in ev.stages] if ev else [],
+        "active_bounds": [b.label() for b in result.active_bounds] if result.success else None,
         "verification_passed": None,
         "verification_failed": None,
     }
