@@ -184,6 +184,45 @@ class Problem:
         fit_stage_count(raw)
         return parse_problem(raw, self.source)
 
+    def with_values(self, values: Mapping[str, Any]) -> Problem:
+        """The same problem with some of its file's keys replaced, validated as a file is.
+
+        Parameters
+        ----------
+        values
+            Dotted key paths of the problem file and their new values, e.g.
+            ``{"sail.beta": 0.1}`` or ``{"control.k_max": 10.0, "control.stages": 3}``.
+            Changing ``control.stages`` re-derives the per-stage guesses, as ``--stages`` does.
+
+        Returns
+        -------
+        Problem
+            What :func:`parse_problem` makes of the edited file (``self`` is unchanged).
+
+        Raises
+        ------
+        InputError
+            Naming the key, as for a file: an unknown key (with "did you mean"), a bad value,
+            or a path that is not ``table.key``.
+        """
+        raw = copy.deepcopy(dict(self.raw))
+        for path, value in values.items():
+            parts = str(path).split(".")
+            if len(parts) < 2 or not all(parts):
+                raise InputError(
+                    self.source, str(path), "is not a dotted key path like 'sail.beta'"
+                )
+            node = raw
+            for i, part in enumerate(parts[:-1]):
+                node = node.setdefault(part, {})
+                if not isinstance(node, dict):
+                    where = ".".join(parts[: i + 1])
+                    raise InputError(self.source, str(path), f"{where!r} is not a table")
+            node[parts[-1]] = value
+        if "control.stages" in values:
+            fit_stage_count(raw)
+        return parse_problem(raw, self.source)
+
 
 def fit_stage_count(raw: dict[str, Any]) -> None:
     """Re-derive the per-stage guesses of a raw problem mapping for its ``control.stages``.
