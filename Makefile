@@ -18,6 +18,7 @@ install: $(STAMP)
 probe: $(STAMP)
 	@for n in 1 2 3 4; do \
 	  $(BIN)/sail-nlp solve problems/solar_probe.toml --stages $$n --out runs/solar_probe-$$n; \
+	  rc=$$?; [ $$rc -eq 0 ] || [ $$rc -eq 3 ] || exit $$rc; \
 	done; \
 	$(BIN)/python scripts/reproduce_table1.py --out docs/table1.md
 	@echo "results in runs/solar_probe-{1,2,3,4}/ and docs/table1.md"

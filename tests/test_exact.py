@@ -180,7 +180,26 @@ def test_cli_ocp_kelley_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture
     assert doc["problem"]["exact"]["beta"] == 0.17
     assert doc["trajectory"]["schema"] == "sail_nlp.trajectory/1"
     assert "EXIT: Optimal Solution Found" in (out / "ipopt.log").read_text()
-    assert "verification passed" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "verification passed" in printed
+    # issue 13: the solver outcome and the physical verdict, two words, in the line and the file
+    assert printed.startswith("kelley_earth_mars: converged, flies: Solve_Succeeded")
+    assert doc["solver"] == {"outcome": "converged", "status": "Solve_Succeeded"}
+    assert doc["flies"] is True and doc["physical_verdict"].startswith("flies")
+
+
+def test_cli_ocp_exit_code_follows_the_rule(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """ocp uses the one rule of solve and run (issue 13): converged but failing verification is
+    exit 3, "converged, does not fly", not 1 (which means the solver failed)."""
+    text = KELLEY_FILE.read_text()
+    assert "[verification]" in text
+    # a threshold no trajectory meets: the verdict must fail while the solve converges
+    strict = tmp_path / "kelley_strict.toml"
+    strict.write_text(text.replace("[verification]", "[verification]\neom_residual_max = 1e-30"))
+    assert main(["ocp", str(strict), "--out", str(tmp_path / "out")]) == 3
+    assert ": converged, does not fly: Solve_Succeeded" in capsys.readouterr().out
+    doc = json.loads((tmp_path / "out" / "solution.json").read_text())
+    assert doc["solver"]["outcome"] == "converged" and doc["flies"] is False
 
 
 BAD_FILES = {

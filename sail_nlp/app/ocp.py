@@ -27,7 +27,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_BAD_INPUT = 2
 
 
 def _phase_rows(config: Any, result: Any) -> list[dict[str, Any]]:
@@ -101,6 +101,7 @@ def solution_document(
 def cmd_ocp(args: argparse.Namespace) -> int:
     """Run ``sail-nlp ocp`` (``args.problem``, ``args.out``, ``args.no_verify``); exit code."""
     from sail_nlp.app import io
+    from sail_nlp.app.verdict import both_words, exit_code, physical_verdict, solver_outcome
     from sail_nlp.exact import config_from_mapping, solve_exact
     from sail_nlp.inputs.errors import InputError
     from sail_nlp.inputs.locate import error_line
@@ -136,22 +137,27 @@ def cmd_ocp(args: argparse.Namespace) -> int:
             else:
                 summary = {"passed": False, "note": "not run: the solve failed"}
         doc = solution_document(raw, source, config, result, summary, time.perf_counter() - t0)
+        passed = None if report is None else report.passed
+        doc["solver"] = {"outcome": solver_outcome(result.success), "status": result.status}
+        doc["physical_verdict"] = physical_verdict(passed)
+        doc["flies"] = passed
         io.write_json(tmp / "solution.json", doc)
         if report is not None:
             from sail_nlp.verify import render_markdown
 
             io.write_json(tmp / "verification.json", report.to_dict())
             io.write_text(tmp / "verification.md", render_markdown(report, {}))
+    flies = None if report is None else report.passed
     verdict = "skipped" if report is None and thresholds is None else None
     if verdict is None:
         verdict = "passed" if report is not None and report.passed else "FAILED"
     print(
-        f"{name}: {result.status}, t_f = {result.flight_time_days:.6f} d "
+        f"{name}: {both_words(result.success, flies)}: "
+        f"{result.status}, t_f = {result.flight_time_days:.6f} d "
         f"({result.flight_time_tu:.8f} TU), {result.iterations} IPOPT iterations, "
         f"verification {verdict} -> {out}"
     )
     if report is not None and not report.passed:
         for c in report.failed:
             print(f"  failed: {c.name} = {c.value:.3e} > {c.threshold:.3e} {c.unit}")
-    ok = result.success and (thresholds is None or (report is not None and report.passed))
-    return EXIT_OK if ok else EXIT_FAILED
+    return exit_code(result.success, flies)

@@ -45,7 +45,8 @@ class TrajectoryDoesNotExist(Exception):
         self.stage = stage
         self.theta_deg = theta_deg
         super().__init__(
-            f"theta_dot^2 <= 0 from theta = {theta_deg:.4f} deg in stage {stage} (Eq 9), between "
+            f"theta_dot^2 <= 0 from theta = {theta_deg:.4f} deg in stage {stage + 1} (Eq 9), "
+            "between "
             "the quadrature nodes: the trajectory does not exist up to the stage end, so Eq 12 "
             "has no real value there."
         )

@@ -385,7 +385,8 @@ def _transition_checks(
                 th.velocity_jump_rel,
                 "local speed",
                 f"max |Delta v| = {worst['delta_v_au_per_day']:.6g} AU/d at the start of stage "
-                f"{worst['stage']} (t = {worst['time']:.6g} d)",
+                # stages are 1-based where a person reads them
+                f"{worst['stage'] + 1} (t = {worst['time']:.6g} d)",
             )
         )
         found.checks.append(
