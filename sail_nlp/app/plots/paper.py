@@ -13,8 +13,21 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.patches import Patch
+from matplotlib.ticker import FixedLocator, MaxNLocator, NullLocator
 
-from sail_nlp.app.plots.axes import equal_axes_au, line_colors, new_figure
+from sail_nlp.app.plots.axes import (
+    STAGE_CHANGE_MARKER,
+    equal_axes_au,
+    finish_3d,
+    fit_height_to_box,
+    legend_below,
+    line_colors,
+    new_3d_figure,
+    new_figure,
+    stage_change_indices,
+)
+from sail_nlp.app.plots.labels import axis_label
 from sail_nlp.constants import AU_M, DAY_S
 
 #: AU/day in km/s (the velocity plots use km/s).
@@ -29,8 +42,18 @@ def spherical_velocity(
     Projections of the Cartesian velocity on r_hat, theta_hat and phi_hat at each position
     (arrays (M, 3), any consistent units); theta is measured from +z, phi from +x.
     """
+    return spherical_components(position, velocity)
+
+
+def spherical_components(
+    position: np.ndarray, vector: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Components of ``vector`` (M, 3) on r_hat, theta_hat, phi_hat at each position (Eq 2).
+
+    theta is measured from +z, phi from +x (the frame of Eq 2's sail normal).
+    """
     p = np.asarray(position, dtype=float)
-    v = np.asarray(velocity, dtype=float)
+    v = np.asarray(vector, dtype=float)
     r = np.linalg.norm(p, axis=1)
     theta = np.arccos(np.clip(p[:, 2] / r, -1.0, 1.0))
     phi = np.arctan2(p[:, 1], p[:, 0])
@@ -76,7 +99,7 @@ def _transitions_deg(traj: Mapping[str, Any]) -> list[float]:
 
 
 def _stage_pieces(a: dict[str, np.ndarray]) -> list[slice]:
-    cuts = [0, *(np.flatnonzero(np.diff(a["stage"])) + 1).tolist(), len(a["stage"])]
+    cuts = [0, *stage_change_indices(a["stage"]).tolist(), len(a["stage"])]
     return [slice(lo, hi) for lo, hi in itertools.pairwise(cuts)]
 
 
@@ -109,22 +132,29 @@ def plot_trajectories_3d(
     """Trajectories in 3D on their constraint surface, the Sun at the origin (paper Figs 3-6).
 
     The surface of revolution r(theta) is rebuilt from the samples (all trajectories of one
-    file share the surface) and drawn translucent over the theta range they cover; each
-    trajectory's start is a circle and its end a square.
+    file share the surface) and drawn translucent over the theta range they cover, inside the
+    box; each trajectory's start is a circle, its end a square and each stage change (Eq 22) a
+    diamond. The legend is below the box, where it covers nothing.
     """
-    fig = new_figure(7.5, 6.5)
-    ax = fig.add_subplot(projection="3d")
+    fig, (ax,) = new_3d_figure(7.5, 7.0)
     _draw_on_surface(ax, trajectories, labels, line_colors(len(trajectories)), draw_surface)
     if title:
         ax.set_title(title)
-    ax.legend(loc="upper left", fontsize="small", ncols=1 if len(labels) < 6 else 2)
+    fit_height_to_box(fig, np.array([ax.get_xlim3d(), ax.get_ylim3d(), ax.get_zlim3d()]))
+    legend_below(fig, ncols=min(4, len(labels) + 2))
+    finish_3d(fig)
     return fig
 
 
 def plot_coordinates(
     trajectories: Sequence[Mapping[str, Any]], labels: Sequence[str], *, title: str = ""
 ) -> Figure:
-    """r [AU], theta [deg] and phi [deg] against time [days]; stage transitions dashed."""
+    """r [AU], theta [deg] and phi [deg] against time [days]; stage transitions dashed.
+
+    Time counts from the start of the law (the pole for the paper's probe). Samples that begin
+    later (at ``phi_reference_deg``: Eq 5 diverges at the pole, so phi is measured from there)
+    leave the first days empty: that stretch is shaded and says where the samples start.
+    """
     fig = new_figure(7.5, 7.0)
     axes = fig.subplots(3, 1, sharex=True)
     colors = line_colors(len(trajectories))
@@ -136,10 +166,10 @@ def plot_coordinates(
             ("phi", axes[2], 180.0 / np.pi),
         ):
             ax.plot(a["time"], a[key] * scale, "-", lw=1.2, color=color, label=label)
-        starts = np.flatnonzero(np.diff(a["stage"])) + 1
-        for i in starts:
+        for i in stage_change_indices(a["stage"]):
             for ax in axes:
                 ax.axvline(a["time"][i], ls="--", lw=0.8, color=color, alpha=0.7)
+    _mark_late_start(axes, trajectories)
     axes[0].set_ylabel("r [AU]")
     axes[1].set_ylabel(r"$\theta$ [deg]")
     axes[2].set_ylabel(r"$\varphi$ [deg]")
@@ -152,6 +182,27 @@ def plot_coordinates(
     return fig
 
 
+def _mark_late_start(axes: Sequence[Any], trajectories: Sequence[Mapping[str, Any]]) -> None:
+    """Shade 0 .. first sample time and say where the samples start (when that is after t = 0)."""
+    firsts = [_arrays(t) for t in trajectories]
+    late = [(float(a["time"][0]), float(np.degrees(a["theta"][0]))) for a in firsts]
+    late = [(t0, th0) for t0, th0 in late if t0 > 0.0]
+    if not late:
+        return
+    t_max = max(t0 for t0, _ in late)
+    for ax in axes:
+        ax.axvspan(0.0, t_max, color="0.85", alpha=0.5, lw=0)
+        ax.set_xlim(left=0.0)
+    times = ", ".join(sorted({f"{t0:.2f} d" for t0, _ in late}))
+    thetas = ", ".join(sorted({f"{th0:.3g}" for _, th0 in late}))
+    note = (
+        f"no samples before t = {times} (theta = {thetas} deg): phi is measured\n"
+        "from there (trajectory.phi_reference_deg; Eq 5 diverges at the pole)"
+    )
+    shade = Patch(color="0.85", alpha=0.5, lw=0)
+    axes[2].legend([shade], [note], loc="best", fontsize="x-small")
+
+
 _VELOCITY_LABELS = (
     r"$\dot r$ [km/s]",
     r"$r\dot\theta$ [km/s]",
@@ -161,13 +212,27 @@ _VELOCITY_LABELS = (
 
 def _symlog_if_spiky(ax: Any, values: Sequence[np.ndarray]) -> None:
     """Symmetric-log y axis when a few samples dwarf the rest (the azimuthal speed grows like
-    1/theta at the pole, NOTES), so that the jumps at the transitions stay visible."""
+    1/theta at the pole, NOTES), so that the jumps at the transitions stay visible.
+
+    The linear range is a power of ten ``L`` one decade wide on each side of 0, and the ticks
+    are 0 and +-L 10^j only, so no two labels are closer than a decade.
+    """
     v = np.abs(np.concatenate([np.asarray(x, dtype=float) for x in values]))
     v = v[np.isfinite(v)]
     # samples crowd the pole (they follow phi), so compare with the speed at the far end
     far = float(np.median(np.abs(np.concatenate([np.asarray(x)[-20:] for x in values]))))
-    if v.size and np.max(v) > 20.0 * max(far, 1e-12):
-        ax.set_yscale("symlog", linthresh=max(2.0 * far, 1e-3))
+    if not (v.size and np.max(v) > 20.0 * max(far, 1e-12)):
+        return
+    linthresh = 10.0 ** np.ceil(np.log10(max(2.0 * far, 1e-3)))
+    ax.set_yscale("symlog", linthresh=linthresh, linscale=1.0)
+    signed = np.concatenate([np.asarray(x, dtype=float) for x in values])
+    signed = signed[np.isfinite(signed)]
+    ticks = [0.0]
+    for sign, extreme in ((1.0, signed.max()), (-1.0, -signed.min())):
+        top = int(np.floor(np.log10(max(extreme, linthresh) / linthresh)))
+        ticks += [sign * linthresh * 10.0**j for j in range(top + 1) if extreme >= linthresh]
+    ax.yaxis.set_major_locator(FixedLocator(sorted(ticks)))
+    ax.yaxis.set_minor_locator(NullLocator())
 
 
 def _velocity_in_km_s(a: dict[str, np.ndarray]) -> tuple[np.ndarray, ...]:
@@ -257,12 +322,15 @@ def plot_family_flight_time(
     flight_times_days: Sequence[float | None],
     parameter_label: str,
     *,
+    parameter: str | None = None,
     theta_end_deg: Sequence[float] | None = None,
     title: str = "",
 ) -> Figure:
     """Flight time [days] against the family parameter; optionally where each trajectory ends.
 
-    Members without a flight time (no trajectory) are left out of the curve.
+    ``parameter_label`` is the axis label; without a unit in it, the unit of the problem-file key
+    ``parameter`` is added (:func:`sail_nlp.app.plots.labels.axis_label`). Members without a
+    flight time (no trajectory) are left out of the curve.
     """
     rows = 2 if theta_end_deg is not None else 1
     fig = new_figure(6.5, 2.9 * rows + 0.4)
@@ -280,7 +348,9 @@ def plot_family_flight_time(
         axes[1].plot(x, th, "s-", color="tab:red")
         axes[1].set_ylabel(r"drawn to $\theta$ [deg]")
         axes[1].grid(True, alpha=0.3)
-    axes[-1].set_xlabel(parameter_label)
+    axes[-1].set_xlabel(axis_label(parameter_label, parameter))
+    if np.all(np.isfinite(x)) and np.allclose(x, np.round(x)):
+        axes[-1].xaxis.set_major_locator(MaxNLocator(integer=True))  # stages, nodes: counts
     return fig
 
 
@@ -292,18 +362,35 @@ def plot_trajectory_panels(
     title: str = "",
     draw_surface: bool = True,
 ) -> Figure:
-    """One 3D panel per trajectory on its constraint surface (as the paper's Figs 4a-f)."""
+    """One 3D panel per trajectory on its constraint surface (as the paper's Figs 4a-f).
+
+    Markers as in :func:`plot_trajectories_3d` (start circle, end square, stage change diamond).
+    """
     n = len(trajectories)
     nrows = max(1, int(np.ceil(n / ncols)))
-    fig = new_figure(4.0 * min(n, ncols), 3.9 * nrows + 0.4)
+    fig, axes = new_3d_figure(4.0 * min(n, ncols), 3.9 * nrows + 0.4, n, ncols)
     colors = line_colors(n)
-    for i, (traj, label, color) in enumerate(zip(trajectories, labels, colors)):
-        ax = fig.add_subplot(nrows, min(n, ncols), i + 1, projection="3d")
+    for ax, (i, (traj, label, color)) in zip(axes, enumerate(zip(trajectories, labels, colors))):
         _draw_on_surface(ax, [traj], [label], [color], draw_surface)
         ax.set_title(f"({chr(ord('a') + i)}) {label}", fontsize="medium")
     if title:
         fig.suptitle(title)
+    finish_3d(fig, ncols)
     return fig
+
+
+def _surface_mesh(
+    trajectories: Sequence[Mapping[str, Any]],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """x, y, z of the surface of revolution through the samples, all round the z axis."""
+    prof = _surface_profile(trajectories)
+    if prof is None:
+        return None
+    th, r = prof
+    ph = np.linspace(0.0, 2.0 * np.pi, 73)
+    tt, pp = np.meshgrid(th, ph)
+    rr = np.interp(tt, th, r)
+    return rr * np.sin(tt) * np.cos(pp), rr * np.sin(tt) * np.sin(pp), rr * np.cos(tt)
 
 
 def _draw_on_surface(
@@ -313,31 +400,41 @@ def _draw_on_surface(
     colors: Sequence[Any],
     draw_surface: bool,
 ) -> None:
-    if draw_surface:
-        prof = _surface_profile(trajectories)
-        if prof is not None:
-            th, r = prof
-            ph = np.linspace(0.0, 2.0 * np.pi, 73)
-            tt, pp = np.meshgrid(th, ph)
-            rr = np.interp(tt, th, r)
-            ax.plot_surface(
-                rr * np.sin(tt) * np.cos(pp),
-                rr * np.sin(tt) * np.sin(pp),
-                rr * np.cos(tt),
-                color="lightsteelblue",
-                alpha=0.18,
-                linewidth=0,
-                antialiased=True,
-                shade=False,
-                zorder=0,
-            )
+    """Surface, trajectories, their start/end/stage-change markers and the Sun; the box holds
+    them all (the surface too, so that it does not spill out of the box)."""
     pts = [np.zeros((1, 3))]
+    mesh = _surface_mesh(trajectories) if draw_surface else None
+    if mesh is not None:
+        ax.plot_surface(
+            *mesh,
+            color="lightsteelblue",
+            alpha=0.18,
+            linewidth=0,
+            antialiased=True,
+            shade=False,
+            zorder=0,
+        )
+        pts.append(np.column_stack([m.ravel() for m in mesh]))
     for traj, label, color in zip(trajectories, labels, colors):
         p = _arrays(traj)["position"]
         pts.append(p)
         ax.plot(p[:, 0], p[:, 1], p[:, 2], "-", lw=1.1, color=color, label=label)
         ax.plot(*p[0], "o", ms=5, color=color, mec="k", mew=0.5)
         ax.plot(*p[-1], "s", ms=5, color=color, mec="k", mew=0.5)
+    marked = False  # one legend entry for the stage changes, after the trajectories'
+    for traj, color in zip(trajectories, colors):
+        a = _arrays(traj)
+        q = a["position"][stage_change_indices(a["stage"])]
+        if len(q):
+            ax.plot(
+                q[:, 0],
+                q[:, 1],
+                q[:, 2],
+                color=color,
+                label=None if marked else "stage change",
+                **STAGE_CHANGE_MARKER,
+            )
+            marked = True
     ax.plot([0.0], [0.0], [0.0], "o", ms=9, color="orange", mec="darkorange", label="Sun")
     equal_axes_au(ax, np.vstack(pts))
     ax.view_init(elev=22, azim=-60)

@@ -14,6 +14,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from sail_nlp.app.plots.axes import new_figure
+from sail_nlp.app.plots.labels import parameter_label, parameter_value
 
 
 def _sweep_time(row: Any) -> float:
@@ -27,7 +28,8 @@ def plot_sweep_flight_time(
     """Flight time against one swept parameter, one line per value of ``group_by``.
 
     Where other swept keys vary too, each line shows the shortest flight time over them.
-    Points that did not converge are marked with a red x along the bottom of the axes.
+    Points that did not converge are marked with a red x along the bottom of the axes. Axes and
+    legend name the keys with their units (:func:`~sail_nlp.app.plots.labels.parameter_label`).
     """
     from matplotlib.transforms import blended_transform_factory
 
@@ -47,7 +49,7 @@ def plot_sweep_flight_time(
                 best[x] = t
         if best:
             xs = sorted(best)
-            label = f"{group_by} = {g:g}" if group_by else None
+            label = parameter_value(group_by, g) if group_by else None
             ax.plot(xs, [best[x] for x in xs], "o-", ms=4, label=label)
     if failed_x:
         trans = blended_transform_factory(ax.transData, ax.transAxes)
@@ -59,9 +61,10 @@ def plot_sweep_flight_time(
             transform=trans,
             label="not converged",
         )
-    ax.set_xlabel(parameter)
+    name = parameter_label(parameter)
+    ax.set_xlabel(name)
     ax.set_ylabel("flight time [days]")
-    ax.set_title(f"Minimum flight time against {parameter}")
+    ax.set_title(f"Minimum flight time against {_name(parameter)}")
     ax.grid(True, alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize="small", loc="best")
@@ -98,10 +101,15 @@ def plot_sweep_heatmap(rows: Sequence[Mapping[str, Any]], x: str, y: str) -> Fig
             color = "black" if np.isnan(v) or v > mid else "white"
             ax.text(j, i, text, ha="center", va="center", fontsize="small", color=color)
     fig.colorbar(image, ax=ax, label="flight time [days]")
-    ax.set_xlabel(x)
-    ax.set_ylabel(y)
-    ax.set_title(f"Minimum flight time over {x} and {y}")
+    ax.set_xlabel(parameter_label(x))
+    ax.set_ylabel(parameter_label(y))
+    ax.set_title(f"Minimum flight time over {_name(x)} and {_name(y)}")
     return fig
+
+
+def _name(path: str) -> str:
+    """The label of ``path`` without its unit, for titles."""
+    return parameter_label(path).rsplit(" [", 1)[0]
 
 
 def plot_benchmark_scaling(scaling: Mapping[str, Any]) -> Figure:
@@ -121,8 +129,8 @@ def plot_benchmark_scaling(scaling: Mapping[str, Any]) -> Figure:
     }
     ticks = np.array([])
     for ax, axis, key, label in (
-        (axes[0], "nodes", "nodes_per_stage", "nodes per stage N (2 stages)"),
-        (axes[1], "stages", "stages", "stages (N = 40)"),
+        (axes[0], "nodes", "nodes_per_stage", "nodes per stage N, 2 stages [-]"),
+        (axes[1], "stages", "stages", "stages, N = 40 [-]"),
     ):
         for name, (color, legend) in styles.items():
             table = scaling.get(f"{name}_{axis}")

@@ -11,7 +11,16 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.figure import Figure
 
-from sail_nlp.app.plots.axes import equal_axes_au, new_figure
+from sail_nlp.app.plots.axes import (
+    STAGE_CHANGE_MARKER,
+    equal_axes_au,
+    finish_3d,
+    fit_height_to_box,
+    legend_below,
+    new_3d_figure,
+    new_figure,
+    stage_change_indices,
+)
 
 if TYPE_CHECKING:
     from sail_nlp.verify import VerificationReport
@@ -24,58 +33,55 @@ def _transition_times(report: VerificationReport) -> list[float]:
     return [float(d["time"]) for d in report.transitions]
 
 
+def _inside_box(q: np.ndarray, limits: np.ndarray) -> tuple[np.ndarray, bool]:
+    """``q`` with the points outside the box ``limits`` (3, 2) set to NaN; whether any were."""
+    out = np.any((q < limits[:, 0]) | (q > limits[:, 1]), axis=1)
+    q = np.array(q, dtype=float)
+    q[out] = np.nan
+    return q, bool(out.any())
+
+
 def plot_verification_3d(report: VerificationReport) -> Figure:
     """Given trajectory and its re-propagations of Eq 1 in 3D, with the Sun at the origin.
 
-    Shows the samples, the propagation with the control interpolated in time and, when the
-    trajectory has a control law, the propagation with the law fed back. Stage starts are marked.
+    Shows the samples (start: circle), the propagation with the control interpolated in time
+    and, when the trajectory has a control law, the propagation with the law fed back; stage
+    changes are diamonds. The box is the given trajectory's (and the Sun's) with a 10 % margin: a
+    propagation that leaves it is cut at its edge and its legend entry says so. The legend sits
+    below the box, where it covers nothing.
     """
-    fig = new_figure(7.0, 6.0)
-    ax = fig.add_subplot(projection="3d")
+    fig, (ax,) = new_3d_figure(7.0, 7.0)
     p = report.position
+    limits = equal_axes_au(ax, np.vstack((p, np.zeros((1, 3)))), margin=0.1)
     ax.plot(p[:, 0], p[:, 1], p[:, 2], ".", ms=3, color="k", label="given samples")
-    prop = report.propagation
-    if len(prop.dense_position):
-        q = prop.dense_position
-        ax.plot(
-            q[:, 0],
-            q[:, 1],
-            q[:, 2],
-            "-",
-            lw=1.2,
-            color="tab:blue",
-            label="Eq 1, control interpolated in time",
-        )
-    law = report.law_propagation
-    if law is not None and len(law.dense_position):
-        q = law.dense_position
-        ax.plot(
-            q[:, 0],
-            q[:, 1],
-            q[:, 2],
-            "--",
-            lw=1.2,
-            color="tab:red",
-            label="Eq 1, control law fed back",
-        )
-    starts = np.flatnonzero(np.diff(report.stage)) + 1
+    ax.plot(*p[0], "o", ms=6, color="k", mfc="white", label="start")
+    curves = [
+        (report.propagation, "-", "tab:blue", "Eq 1, control interpolated in time"),
+        (report.law_propagation, "--", "tab:red", "Eq 1, control law fed back"),
+    ]
+    for prop, style, color, label in curves:
+        if prop is None or not len(prop.dense_position):
+            continue
+        q, cut = _inside_box(prop.dense_position, limits)
+        if cut:
+            label += " (leaves the box: cut)"
+        ax.plot(q[:, 0], q[:, 1], q[:, 2], style, lw=1.2, color=color, label=label)
+    starts = stage_change_indices(report.stage)
     if len(starts):
         ax.plot(
             p[starts, 0],
             p[starts, 1],
             p[starts, 2],
-            "s",
-            ms=6,
-            mfc="none",
             color="tab:green",
-            label="stage start",
+            label="stage change",
+            **STAGE_CHANGE_MARKER,
         )
     ax.plot([0.0], [0.0], [0.0], "o", ms=10, color="orange", label="Sun")
-    # equal scale on all axes; a flat (planar) trajectory keeps a slab of 10 % of the largest span
-    equal_axes_au(ax, np.vstack((p, np.zeros((1, 3)))))
     verdict = "PASSED" if report.passed else "FAILED"
     ax.set_title(f"Re-propagation of Eq 1: {verdict}")
-    ax.legend(loc="upper left", fontsize="small")
+    fit_height_to_box(fig, limits)
+    legend_below(fig, ncols=2)
+    finish_3d(fig)
     return fig
 
 

@@ -99,16 +99,17 @@ def _figures(best: list[dict[str, Any]], params: list[str], out: Path) -> list[t
     """Save the figures in ``out``; ``(title, file name)`` of each, in report order."""
     from sail_nlp.app import io, plots
 
+    label = plots.parameter_label  # "surface.rho_au" -> "cylinder radius rho [AU]"
     figures = []
     for i, p in enumerate(params):
         group = next((q for q in params if q != p), None)
         name = f"sweep_{p.replace('.', '_')}.png"
         io.save_figure(plots.plot_sweep_flight_time(best, p, group_by=group), out / name)
-        figures.append((f"Flight time against {p}", name))
+        figures.append((f"Flight time against {label(p)}", name))
         if i == 0 and len(params) >= 2:
             name = f"sweep_heatmap_{params[0].replace('.', '_')}_{params[1].replace('.', '_')}.png"
             io.save_figure(plots.plot_sweep_heatmap(best, params[0], params[1]), out / name)
-            figures.append((f"Flight time over {params[0]} and {params[1]}", name))
+            figures.append((f"Flight time over {label(params[0])} and {label(params[1])}", name))
     return figures
 
 
