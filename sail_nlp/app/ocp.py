@@ -142,6 +142,9 @@ def cmd_ocp(args: argparse.Namespace) -> int:
 
             io.write_json(tmp / "verification.json", report.to_dict())
             io.write_text(tmp / "verification.md", render_markdown(report, {}))
+        from sail_nlp.app.ocp_outputs import write_ocp_outputs  # csv, figures, report (issue 13)
+
+        write_ocp_outputs(tmp, config, result, report, doc)
     verdict = "skipped" if report is None and thresholds is None else None
     if verdict is None:
         verdict = "passed" if report is not None and report.passed else "FAILED"

@@ -1,0 +1,215 @@
+"""What ``sail-nlp ocp`` writes besides solution.json: trajectory.csv, figures, a report.
+
+For every exact-dynamics result (issue 13 item 3), into the command's staged output directory:
+
+- ``trajectory.csv``: one row per sample, the columns of ``sail-nlp run``'s trajectory.csv
+  (:data:`sail_nlp.app.outcome.CSV_HEADER`, same writer) with their units in the header
+  (:data:`CSV_HEADER_UNITS`);
+- ``figures/mission_views.png``: top view (x, y) with the departure and target sets and the
+  Sun, and the side view (rho, z) of a 3-D trajectory;
+- ``figures/mission_histories.png``: r, cone and clock angle (Eq 2) and speed against the local
+  circular speed, against time;
+- ``figures/verification_3d.png`` and ``figures/verification_residuals.png`` when the verifier
+  ran;
+- ``report.md`` and ``report.html`` (one file, figures embedded; :mod:`sail_nlp.app.render`).
+
+Every file goes through :mod:`sail_nlp.app.io`; the figures are :mod:`sail_nlp.app.plots`.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from sail_nlp.app.outcome import CSV_HEADER, trajectory_rows
+from sail_nlp.app.render import Block, render_html_report, render_markdown_report
+from sail_nlp.exact import (
+    CircularInitial,
+    CircularTarget,
+    ExactConfig,
+    ExactResult,
+    PointTarget,
+    RadiusLatitudeTarget,
+)
+
+_UNITS = {
+    "x": "x_au",
+    "y": "y_au",
+    "z": "z_au",
+    "vx": "vx_au_per_day",
+    "vy": "vy_au_per_day",
+    "vz": "vz_au_per_day",
+}
+#: trajectory.csv's header: run's columns, each with its unit (n is a unit vector: no unit).
+CSV_HEADER_UNITS = [_UNITS.get(c, c) for c in CSV_HEADER]
+
+
+def _with_phi(trajectory: dict[str, Any]) -> dict[str, Any]:
+    """The trajectory with ``phi`` (continuous, rad) for the CSV, if it has none."""
+    if "phi" in trajectory:
+        return trajectory
+    p = np.asarray(trajectory["position"], dtype=float)
+    return {**trajectory, "phi": np.unwrap(np.arctan2(p[:, 1], p[:, 0])).tolist()}
+
+
+def mission_sets(config: ExactConfig, result: ExactResult) -> dict[str, Any]:
+    """Departure and target sets (and the sphere constraint) as
+    :func:`sail_nlp.app.plots.plot_mission_views` takes them.
+
+    A circular orbit is drawn in its plane (the initial orbit's, for a coplanar target); a
+    circular target with a free node only as ``|r| = radius``; a point or the semi-analytic start
+    as the point where the trajectory starts.
+    """
+    s = result.sample(per_interval=1)
+    p0, v0 = s["position"][0], s["velocity"][0]
+    h0 = np.cross(p0, v0)
+    h0 = h0 / np.linalg.norm(h0) if np.linalg.norm(h0) > 0 else np.array([0.0, 0.0, 1.0])
+    ini = config.initial
+    if isinstance(ini, CircularInitial):
+        inc = math.radians(ini.inclination_deg)
+        departure = {
+            "kind": "circle",
+            "radius": ini.radius,
+            "normal": [0.0, -math.sin(inc), math.cos(inc)],
+        }
+    else:
+        departure = {"kind": "point", "position": p0.tolist()}
+    t = config.terminal
+    if isinstance(t, CircularTarget) and (config.planar or t.inclination_deg is None):
+        target: dict[str, Any] = {"kind": "circle", "radius": t.radius, "normal": h0.tolist()}
+    elif isinstance(t, CircularTarget):
+        note = f"circular, inclination {t.inclination_deg:g} deg, node free"
+        target = {"kind": "sphere", "radius": t.radius, "note": note}
+    elif isinstance(t, RadiusLatitudeTarget):
+        target = {"kind": "radius_latitude", "radius": t.radius, "theta_deg": t.theta_deg}
+    else:
+        assert isinstance(t, PointTarget)
+        target = {"kind": "point", "position": list(t.position)}
+    sphere = None if config.sphere is None else {"a": config.sphere.a, "R": config.sphere.R}
+    return {"departure": departure, "target": target, "sphere": sphere}
+
+
+def _figures(
+    folder: Path, config: ExactConfig, result: ExactResult, trajectory: dict[str, Any], report: Any
+) -> list[tuple[str, str]]:
+    """Save the figures into ``folder/figures``; (caption, relative path) of each."""
+    from sail_nlp.app import io, plots
+
+    title = config.name or ""
+    if not result.success:
+        title = f"{title} (not converged: {result.status})".strip()
+    made = []
+
+    def save(fig: Any, name: str, caption: str) -> None:
+        io.save_figure(fig, folder / "figures" / name)
+        made.append((caption, f"figures/{name}"))
+
+    save(
+        plots.plot_mission_views(trajectory, **mission_sets(config, result), title=title),
+        "mission_views.png",
+        "Top view (and side view of a 3-D transfer): trajectory (start circle, end square, stage "
+        "changes diamonds), departure and target sets, the Sun at the origin.",
+    )
+    save(
+        plots.plot_mission_histories(trajectory, title=title),
+        "mission_histories.png",
+        "r, cone angle and clock angle of the sail normal (Eq 2) and the speed against the local "
+        "circular speed, against time; phase changes dashed.",
+    )
+    if report is not None:
+        save(
+            plots.plot_verification_3d(report),
+            "verification_3d.png",
+            "Independent re-propagation of Eq 1 (sail_nlp.verify) against the samples.",
+        )
+        save(
+            plots.plot_verification_residuals(report),
+            "verification_residuals.png",
+            "Residuals of Eq 1 along the path and deviation of the re-propagations.",
+        )
+    return made
+
+
+def _blocks(
+    config: ExactConfig,
+    result: ExactResult,
+    document: dict[str, Any],
+    figures: list[tuple[str, str]],
+    files: list[str],
+) -> list[Block]:
+    """The report: outcome line, phases table, files, figures."""
+    v = document.get("verification")
+    if v is None:
+        verdict = "not run (--no-verify)"
+    elif v.get("note"):
+        verdict = f"not run: {v['note'].removeprefix('not run: ')}"
+    else:
+        verdict = "passed" if v.get("passed") else "FAILED"
+    blocks: list[Block] = [("h1", f"Exact-dynamics solution: {config.name or 'ocp'}")]
+    blocks.append(
+        (
+            "list",
+            [
+                f"problem file `{document.get('problem_file')}`",
+                f"solver outcome: `{result.status}`: {result.message}",
+                f"flight time: {result.flight_time_days:.6f} d "
+                f"({result.flight_time_tu:.8f} TU of 1/sqrt(mu) days)",
+                f"verification against Eq 1 (sail_nlp.verify): **{verdict}**",
+                f"mesh: {', '.join(str(n) for n in result.n_intervals)} intervals, "
+                f"{result.collocation_points}-point Lobatto IIIA; largest Eq 1 residual "
+                f"{result.max_residual:.2e} (of mu/r^2)",
+            ],
+        )
+    )
+    rows = [
+        [
+            str(ph["index"] + 1),
+            f"{ph['duration_days']:.4f}",
+            str(ph["n_intervals_final"]),
+            "free" if ph["fixed_cone_deg"] is None else f"{ph['fixed_cone_deg']:g}",
+        ]
+        for ph in document.get("phases", [])
+    ]
+    blocks.append(("h2", "Phases"))
+    blocks.append(("table", ["phase", "duration [d]", "intervals", "cone [deg]"], rows))
+    blocks.append(("p", "Files: " + ", ".join(f"[{f}]({f})" for f in files)))
+    blocks.append(("h2", "Figures"))
+    blocks += [("img", caption, rel) for caption, rel in figures]
+    return blocks
+
+
+def write_ocp_outputs(
+    folder: Path,
+    config: ExactConfig,
+    result: ExactResult,
+    report: Any,
+    document: dict[str, Any],
+) -> list[str]:
+    """trajectory.csv, the figures, report.md and report.html of one ``ocp`` result.
+
+    ``report`` is the :class:`~sail_nlp.verify.VerificationReport` (None when not run) and
+    ``document`` the content of solution.json. Returns the names written, relative to
+    ``folder``.
+    """
+    from sail_nlp.app import io
+
+    trajectory = document["trajectory"]
+    io.write_csv(
+        folder / "trajectory.csv", CSV_HEADER_UNITS, trajectory_rows(_with_phi(trajectory))
+    )
+    figures = _figures(folder, config, result, trajectory, report)
+    files = ["solution.json", "trajectory.csv", "ipopt.log"]
+    if report is not None:
+        files += ["verification.md", "verification.json"]
+    blocks = _blocks(config, result, document, figures, files)
+    io.write_text(folder / "report.md", render_markdown_report(blocks))
+    images = {rel: io.read_bytes(folder / rel) for _, rel in figures}
+    title = config.name or "ocp"
+    io.write_text(folder / "report.html", render_html_report(blocks, title, images))
+    return ["trajectory.csv", *(rel for _, rel in figures), "report.md", "report.html"]
+
+
+__all__ = ["CSV_HEADER_UNITS", "mission_sets", "write_ocp_outputs"]
