@@ -381,6 +381,21 @@ def legend_overlaps(fig: Any) -> list[str]:
     return problems
 
 
+def cross_axes_overlaps(fig: Any) -> list[str]:
+    """Text of one axes (tick labels, axis labels, title) on text of another."""
+    renderer = fig.canvas.get_renderer()
+    texts = [
+        (i, name, text.get_window_extent(renderer))
+        for i, ax in enumerate(fig.axes)
+        for name, text in axes_texts(ax)
+    ]
+    return [
+        f"axes {i} {na} overlaps axes {j} {nb}"
+        for (i, na, a), (j, nb, b) in itertools.combinations(texts, 2)
+        if i != j and _overlap(a, b)
+    ]
+
+
 def axis_label_overlaps(fig: Any) -> list[str]:
     """Axis labels of a 3-D axes that overlap a tick label or another axis label."""
     renderer = fig.canvas.get_renderer()
@@ -438,6 +453,11 @@ def test_no_two_tick_labels_overlap(case: str, rendered: Callable[[str], Any]) -
 @pytest.mark.parametrize("case", CASES)
 def test_no_legend_covers_text(case: str, rendered: Callable[[str], Any]) -> None:
     assert legend_overlaps(rendered(case)) == []
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_no_text_of_one_axes_on_another(case: str, rendered: Callable[[str], Any]) -> None:
+    assert cross_axes_overlaps(rendered(case)) == []
 
 
 @pytest.mark.parametrize("case", [c for c in CASES if "3d" in c or "panels" in c])

@@ -38,7 +38,12 @@ def new_3d_figure(
     :func:`finish_3d` last, which fits each axes, labels and all, into its cell.
     """
     fig = new_figure(width, height, constrained=False)
-    return fig, [fig.add_axes((0.0, 0.0, 1.0, 1.0), projection="3d") for _ in range(n)]
+    axes = [fig.add_axes((0.0, 0.0, 1.0, 1.0), projection="3d") for _ in range(n)]
+    for ax in axes:
+        ax.patch.set_visible(
+            False
+        )  # an axes' blank background must not hide its neighbour's labels
+    return fig, axes
 
 
 def legend_below(fig: Figure, ncols: int) -> None:
@@ -175,10 +180,12 @@ def _cells(fig: Figure, renderer: Any, n: int, ncols: int) -> list[tuple[float, 
     ncols = max(1, min(n, ncols))
     nrows = max(1, -(-n // ncols))
     w, h = 0.98 / ncols, (top - bottom) / nrows
+    pad = 0.01 if n > 1 else 0.0  # white space between panels
     cells = []
     for i in range(n):
         row, col = divmod(i, ncols)
-        cells.append((0.01 + col * w, top - (row + 1) * h, 0.01 + (col + 1) * w, top - row * h))
+        x0, y0 = 0.01 + col * w, top - (row + 1) * h
+        cells.append((x0 + pad, y0 + pad, x0 + w - pad, y0 + h - pad))
     return cells
 
 

@@ -161,6 +161,20 @@ def plot_mission_views(
     return fig
 
 
+def _break_wraps(t: np.ndarray, angle_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The curve with a gap (NaN) where the angle wraps from +-180 to -+180 deg."""
+    wraps = np.flatnonzero(np.abs(np.diff(angle_deg)) > 180.0) + 1
+    return np.insert(t, wraps, np.nan), np.insert(angle_deg, wraps, np.nan)
+
+
+def _at_least(ax: Any, values: np.ndarray, span: float) -> None:
+    """y limits at least ``span`` wide around ``values`` (a constant would get offset ticks)."""
+    v = values[np.isfinite(values)]
+    if v.size and np.ptp(v) < span:
+        mid = 0.5 * (v.min() + v.max())
+        ax.set_ylim(mid - span, mid + span)
+
+
 def plot_mission_histories(trajectory: Mapping[str, Any], *, title: str = "") -> Figure:
     """r, cone and clock angle (Eq 2) and speed against time [days]; stage changes dashed.
 
@@ -179,10 +193,12 @@ def plot_mission_histories(trajectory: Mapping[str, Any], *, title: str = "") ->
     fig = new_figure(7.5, 8.5)
     ax_r, ax_cone, ax_clock, ax_v = fig.subplots(4, 1, sharex=True)
     ax_r.plot(t, r, "-", color="tab:blue")
+    _at_least(ax_r, r, 0.02)
     ax_r.set_ylabel("r [AU]")
     ax_cone.plot(t, cone, "-", color="tab:purple")
+    _at_least(ax_cone, cone, 2.0)  # a fixed cone angle: a flat line, not offset ticks
     ax_cone.set_ylabel(r"cone angle $\alpha$ [deg]")
-    ax_clock.plot(t, clock, "-", color="tab:brown")
+    ax_clock.plot(*_break_wraps(t, clock), "-", color="tab:brown")
     ax_clock.set_ylabel(r"clock angle $\delta$ [deg]")
     ax_clock.set_ylim(-180.0, 180.0)
     ax_clock.set_yticks([-180, -90, 0, 90, 180])
