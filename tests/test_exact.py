@@ -172,7 +172,22 @@ def test_cli_ocp_kelley_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture
     out = tmp_path / "kelley"
     assert main(["ocp", str(KELLEY_FILE), "--out", str(out)]) == 0
     names = sorted(p.name for p in out.iterdir() if p.name != ".sail_nlp-output")
-    assert names == ["ipopt.log", "solution.json", "verification.json", "verification.md"]
+    assert names == [
+        "figures",
+        "ipopt.log",
+        "report.html",
+        "report.md",
+        "solution.json",
+        "trajectory.csv",
+        "verification.json",
+        "verification.md",
+    ]  # issue 13: ocp writes the mission figures, trajectory.csv and a report too
+    assert sorted(p.name for p in (out / "figures").iterdir()) == [
+        "mission_histories.png",
+        "mission_views.png",
+        "verification_3d.png",
+        "verification_residuals.png",
+    ]
     doc = json.loads((out / "solution.json").read_text())
     assert doc["success"] and doc["status"] == "Solve_Succeeded"
     assert abs(doc["flight_time_tu"] - KELLEY_TF_TU) / KELLEY_TF_TU < 1e-3
