@@ -19,7 +19,20 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from sail_nlp.exact.boundary import N_FIXED_P, _terminal_g
+from sail_nlp.exact.boundary import (
+    N_FIXED_P,
+    P_BETA,
+    P_H0,
+    P_SPHERE_A,
+    P_SPHERE_R,
+    P_TERM,
+    _aux_box,
+    _aux_start,
+    _n_aux,
+    _terminal_g,
+    _terminal_kind,
+    _terminal_parameters,
+)
 from sail_nlp.exact.config import ExactConfig, SolverOptions
 from sail_nlp.exact.dynamics import (
     TILT_MAX,
@@ -143,6 +156,25 @@ class _Nlp:
     g_kinds: list[str]  # kind of each constraint row: "dyn", "wr", "cone", "sph", "term", "link"
     g_phase: list[int]  # phase of each constraint row (-1: terminal)
     n_p: int
+    aux: tuple[int, int] = (0, 0)  # the terminal set's own variables (free node/periapsis)
+
+
+class _TerminalStart:
+    """The IPOPT solver of an NLP whose terminal set has variables of its own (the free node or
+    periapsis of an orbit target): it starts them from the final state of the start ``x0``
+    (callers build ``x0`` from the phases alone and leave them 0), then calls IPOPT."""
+
+    def __init__(self, solver: Any, kind: str, aux: tuple[int, int], xf: tuple[int, int]):
+        self.solver, self.kind, self.aux, self.xf = solver, kind, aux, xf
+
+    def __call__(self, **kw: Any) -> Any:
+        x0 = np.array(kw["x0"], float).ravel()
+        pt = np.asarray(kw["p"], float).ravel()[P_TERM]
+        x0[self.aux[0] : self.aux[1]] = _aux_start(self.kind, x0[self.xf[0] : self.xf[1]], pt)
+        return self.solver(**{**kw, "x0": x0})
+
+    def stats(self) -> dict[str, Any]:
+        return self.solver.stats()
 
 
 _NLP_CACHE: dict[tuple[Any, ...], _Nlp] = {}
@@ -290,7 +322,9 @@ def _build_nlp(
     (Eq 1, canonical units; ``h_k = T frac_k`` with the interval fractions as parameters, so a
     mesh with the same counts reuses the NLP); at every grid point ``w . r_hat = 0`` (removes
     the tilt's null direction), the cone bounds on ``|w|^2 = tan^2(alpha)`` and optionally
-    the sphere (Eq 13).
+    the sphere (Eq 13). The terminal set's rows (:func:`sail_nlp.exact.boundary._terminal_g`)
+    close the NLP; a free node or periapsis of an orbit target adds its own variables after the
+    phases' (:func:`sail_nlp.exact.boundary._n_aux`), started by :class:`_TerminalStart`.
     """
     key = (dim, Ns, s_col, term_kind, sphere, opts, warm, smooth_end, fixed_end_cone)
     if key in _NLP_CACHE:
@@ -309,7 +343,7 @@ def _build_nlp(
     nx = 2 * dim
     # parameters: the fixed ones of sail_nlp.exact.boundary, then each phase's interval fractions
     p = ca.SX.sym("p", N_FIXED_P + sum(Ns))
-    beta, pt, a_s, R_s, h0 = p[0], p[1:7], p[7], p[8], p[9:12]
+    beta, pt, a_s, R_s, h0 = p[P_BETA], p[P_TERM], p[P_SPHERE_A], p[P_SPHERE_R], p[P_H0]
     h0 = h0[:dim] if dim == 3 else h0[:0]
     xs, us = ca.SX.sym("x", nx), ca.SX.sym("u", dim)
     bsym = ca.SX.sym("beta")
@@ -333,7 +367,9 @@ def _build_nlp(
         _add_collocation(rows, X, fdyn.map(M)(X, W, beta), T, frac, s_col, A, j)
         _add_path(rows, spec, X, W, j, j == len(Ns) - 1, a_s, R_s)
         x_prev_end = X[:, M - 1]
-    rows.add(_terminal_g(term_kind, x_prev_end, pt, h0, dim), "term", -1)
+    Z = ca.SX.sym("Z", _n_aux(term_kind))
+    aux = rows.take(Z) if Z.numel() else (rows.n_w, rows.n_w)
+    rows.add(_terminal_g(term_kind, x_prev_end, pt, h0, dim, Z), "term", -1)
     g_all = ca.vertcat(*rows.g)
     solver = ca.nlpsol(
         "exact_sail",
@@ -347,7 +383,12 @@ def _build_nlp(
             "iteration_callback": stop_callback(rows.n_w, g_all.numel(), p.numel()),
         },
     )
-    nlp = _Nlp(solver, dim, Ns, s_col, rows.n_w, rows.offsets, rows.kinds, rows.phases, p.numel())
+    if Z.numel():
+        end = rows.offsets[-1]["X"][1]  # the last grid point's state: the end of the X block
+        solver = _TerminalStart(solver, term_kind, aux, (end - nx, end))
+    nlp = _Nlp(
+        solver, dim, Ns, s_col, rows.n_w, rows.offsets, rows.kinds, rows.phases, p.numel(), aux
+    )
     _NLP_CACHE[key] = nlp
     return nlp
 
@@ -396,6 +437,8 @@ def _bounds(
             a, _ = off["X"]
             lbx[a : a + x0.size] = x0
             ubx[a : a + x0.size] = x0
+    box = _aux_box(_terminal_kind(cfg), _terminal_parameters(cfg))
+    lbx[nlp.aux[0] : nlp.aux[1]], ubx[nlp.aux[0] : nlp.aux[1]] = -box, box
     kinds = np.array(nlp.g_kinds)
     phase = np.array(nlp.g_phase)
     lbg = np.zeros(kinds.size)

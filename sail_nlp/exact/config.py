@@ -1,8 +1,9 @@
 """The exact-dynamics problem as plain, frozen data (no CasADi, no I/O).
 
 An :class:`ExactConfig` is a minimum-time problem for Eq 1: the sail's ``beta``, an initial state
-(:class:`StateInitial`, :class:`CircularInitial`, :class:`SemiAnalyticSphereInitial`), a terminal
-set (:class:`PointTarget`, :class:`RadiusLatitudeTarget`, :class:`CircularTarget`), phases with
+(:class:`StateInitial`, :class:`CircularInitial`, :class:`ElementsInitial`,
+:class:`SemiAnalyticSphereInitial`), a terminal set (:class:`PointTarget`,
+:class:`RadiusLatitudeTarget`, :class:`CircularTarget`, :class:`ElementsTarget`), phases with
 their cone options, an optional sphere path constraint (Eq 13), an initial guess and the mesh and
 IPOPT options. Build it directly or from a problem file's ``[exact]`` table with
 :func:`sail_nlp.exact.parse.config_from_mapping`. Units: AU, days, degrees; ``mu`` in AU^3/day^2.
@@ -20,6 +21,12 @@ from sail_nlp.constants import MU_SUN
 SUN_RADIUS_AU: float = 0.00465
 #: The classical optimal cone angle -atan(1/sqrt 2), degrees (paper Section 3.2; NOTES item 3).
 OPTIMAL_CONE_DEG: float = -35.26
+#: Most collocation intervals in one mesh (all phases together). Building the NLP costs about
+#: 1.1 MB of memory and 0.04 s per Lobatto-5 interval in 3-D (measured: 1000 intervals, 1.1 GB,
+#: 44 s), so 2000 is ~2.3 GB; more would not fit beside the other jobs on a small machine.
+MAX_INTERVALS: int = 2000
+#: Longest guess propagation or spiral, days (100 years).
+MAX_GUESS_DAYS: float = 36525.0
 
 
 @dataclass(frozen=True)
@@ -37,6 +44,25 @@ class CircularInitial:
 
     radius: float
     inclination_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class ElementsInitial:
+    """Initial state from classical orbital elements (two-body, ``mu`` of the problem).
+
+    ``a`` semi-major axis (AU), ``e`` eccentricity in [0, 1), ``inclination_deg`` in [0, 180],
+    ``node_deg`` the longitude of the ascending node, ``periapsis_deg`` the argument of
+    periapsis (None for e = 0, where it is undefined: ``true_anomaly_deg`` is then the argument
+    of latitude, from the node), ``true_anomaly_deg`` the true anomaly. Planar problems: the
+    inclination and node are 0 and the periapsis is measured from +x, counter-clockwise.
+    """
+
+    a: float
+    e: float
+    inclination_deg: float = 0.0
+    node_deg: float = 0.0
+    periapsis_deg: float | None = None
+    true_anomaly_deg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -74,11 +100,31 @@ class CircularTarget:
     """Terminal circular orbit: ``|r| = radius``, ``r . v = 0``, circular speed, prograde.
 
     ``inclination_deg`` None means coplanar with the initial orbit (the angular-momentum direction
-    of the initial state); otherwise ``h_z = |h| cos(i)`` with the node free.
+    of the initial state); otherwise ``h_z = |h| cos(i)`` with the node free, or, with
+    ``node_deg``, the orbit plane of that inclination and ascending node.
     """
 
     radius: float
     inclination_deg: float | None = None
+    node_deg: float | None = None
+
+
+@dataclass(frozen=True)
+class ElementsTarget:
+    """Terminal orbit by its elements, the true anomaly free (the terminal set is the orbit).
+
+    ``a`` semi-major axis (AU) and ``e`` eccentricity in [0, 1) are required;
+    ``inclination_deg`` in [0, 180] too in 3-D (None in planar problems). ``node_deg`` (longitude
+    of the ascending node) and ``periapsis_deg`` (argument of periapsis; planar: from +x) are
+    free when None. For e = 0 the periapsis is undefined; for an equatorial orbit (i = 0 or 180)
+    so is the node, and ``node_deg`` only sets the direction the periapsis is measured from.
+    """
+
+    a: float
+    e: float
+    inclination_deg: float | None = None
+    node_deg: float | None = None
+    periapsis_deg: float | None = None
 
 
 @dataclass(frozen=True)
@@ -179,8 +225,8 @@ class ExactConfig:
     """A minimum-time problem for Eq 1. Units: AU, days, degrees; ``mu`` in AU^3/day^2."""
 
     beta: float
-    initial: StateInitial | CircularInitial | SemiAnalyticSphereInitial
-    terminal: PointTarget | RadiusLatitudeTarget | CircularTarget
+    initial: StateInitial | CircularInitial | ElementsInitial | SemiAnalyticSphereInitial
+    terminal: PointTarget | RadiusLatitudeTarget | CircularTarget | ElementsTarget
     mu: float = MU_SUN
     planar: bool = False
     phases: tuple[PhaseSpec, ...] = (PhaseSpec(),)
