@@ -103,19 +103,22 @@ def cmd_ocp(args: argparse.Namespace) -> int:
     from sail_nlp.app import io
     from sail_nlp.app.verdict import both_words, exit_code, physical_verdict, solver_outcome
     from sail_nlp.exact import config_from_mapping, solve_exact
+    from sail_nlp.exact.parse import check_file_tables
     from sail_nlp.inputs.errors import InputError
     from sail_nlp.inputs.locate import error_line
 
     t0 = time.perf_counter()
     source = str(args.problem)
     try:
+        # in the order `sail-nlp validate` checks them, so a file gives the same first error
         raw = io.read_toml(source)
-        config = config_from_mapping(raw, source)
+        check_file_tables(raw, source)
         thresholds = None
         if not args.no_verify:
             from sail_nlp import verify
 
             thresholds = verify.VerificationThresholds.from_mapping(raw.get("verification"), source)
+        config = config_from_mapping(raw, source)
     except InputError as exc:
         # the same line (file:line, key, "did you mean") as `sail-nlp validate` gives
         print(f"error: {error_line(source, exc)}", file=sys.stderr)

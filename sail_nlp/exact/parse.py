@@ -2,9 +2,11 @@
 
 Every table is read through :class:`sail_nlp.inputs.fields.Table`, so wrong types, missing keys
 and unknown keys read as in the other problem files (key path, "did you mean"). Each table has
-its parser; the checks across tables (a planar problem with a latitude target, a start or target
-off the sphere constraint, a terminal set inside the Sun) raise :class:`InputError` naming the
-key they blame. Units: AU, days, degrees; ``mu`` in AU^3/day^2.
+its parser; a table with a ``type`` accepts only that type's keys and, for an unknown type, lists
+the valid ones. The checks across tables (a planar problem with a latitude target, a start or
+target off the sphere constraint, a terminal set inside the Sun) raise :class:`InputError` naming
+the key they blame. Units: AU, days, degrees; ``mu`` in AU^3/day^2. docs/problem-files.md
+("Exact-dynamics files") lists every key with its unit, default and range.
 """
 
 from __future__ import annotations
@@ -18,10 +20,14 @@ import numpy as np
 from sail_nlp.constants import MU_SUN
 from sail_nlp.exact.boundary import _canonical_initial
 from sail_nlp.exact.config import (
+    MAX_GUESS_DAYS,
+    MAX_INTERVALS,
     OPTIMAL_CONE_DEG,
     SUN_RADIUS_AU,
     CircularInitial,
     CircularTarget,
+    ElementsInitial,
+    ElementsTarget,
     ExactConfig,
     PhaseSpec,
     PointTarget,
@@ -34,9 +40,12 @@ from sail_nlp.exact.config import (
     SpiralGuess,
     StateInitial,
 )
+from sail_nlp.exact.semi_analytic import semi_analytic_sphere_periodic
 from sail_nlp.inputs.errors import InputError
-from sail_nlp.inputs.fields import Table
+from sail_nlp.inputs.fields import Table, as_float, show
 
+#: The tables of an exact-dynamics file.
+FILE_TABLES = ("exact", "verification")
 _TOP_KEYS = (
     "name",
     "mu",
@@ -57,22 +66,26 @@ _TOP_KEYS = (
     "smooth_final_control",
     "warm_barrier",
 )
-# the keys of every type of a table (a key of another type than the table's is ignored)
-_INITIAL_KEYS = (
-    "type",
-    "position",
-    "velocity",
-    "radius",
-    "inclination_deg",
-    "theta_deg",
-    "k",
-    "cone_deg",
-    "a",
-    "R",
-)
-_TERMINAL_KEYS = ("type", "position", "velocity", "radius", "theta_deg", "inclination_deg")
+_ELEMENT_KEYS = ("a", "e", "inclination_deg", "node_deg", "periapsis_deg")
+# the keys of each type of a typed table
+_INITIAL_TYPES: dict[str, tuple[str, ...]] = {
+    "state": ("position", "velocity"),
+    "circular": ("radius", "inclination_deg"),
+    "elements": (*_ELEMENT_KEYS, "true_anomaly_deg"),
+    "semi_analytic_sphere": ("theta_deg", "k", "cone_deg", "a", "R"),
+}
+_TERMINAL_TYPES: dict[str, tuple[str, ...]] = {
+    "point": ("position", "velocity"),
+    "radius_latitude": ("radius", "theta_deg"),
+    "circular": ("radius", "inclination_deg", "node_deg"),
+    "elements": _ELEMENT_KEYS,
+}
+_GUESS_TYPES: dict[str, tuple[str, ...]] = {
+    "propagated": ("cone_deg", "duration_days"),
+    "spiral": ("duration_days", "cone_deg"),
+    "semi_analytic": ("theta_end_deg",),
+}
 _PHASE_KEYS = ("n_intervals", "fixed_cone_deg", "cone_min_deg", "cone_max_deg")
-_GUESS_KEYS = ("type", "cone_deg", "duration_days", "theta_end_deg")
 _SOLVER_KEYS = (
     "max_iter",
     "tol",
@@ -81,9 +94,27 @@ _SOLVER_KEYS = (
     "output_file",
     "max_cpu_time",
 )
+#: Most meshes in ``mesh_factors`` and most residual-driven refinements.
+MAX_MESHES = 10
+MAX_REFINEMENTS = 20
 
-Initial = StateInitial | CircularInitial | SemiAnalyticSphereInitial
-Terminal = PointTarget | RadiusLatitudeTarget | CircularTarget
+Initial = StateInitial | CircularInitial | ElementsInitial | SemiAnalyticSphereInitial
+Terminal = PointTarget | RadiusLatitudeTarget | CircularTarget | ElementsTarget
+Guess = PropagatedGuess | SpiralGuess | SemiAnalyticGuess
+
+
+def check_file_tables(raw: Mapping[str, Any], source: str) -> None:
+    """An exact-dynamics file holds ``[exact]`` and optionally ``[verification]``, nothing else
+    (``sail-nlp validate`` and ``sail-nlp ocp`` refuse any other table alike)."""
+    if "exact" not in raw:
+        raise InputError(source, "exact", "missing table (an exact-dynamics file needs [exact])")
+    other = sorted(set(raw) - set(FILE_TABLES))
+    if other:
+        raise InputError(
+            source,
+            other[0],
+            "unknown table in an exact-dynamics file ([exact] and [verification] only)",
+        )
 
 
 def _table(parent: Table, name: str, keys: tuple[str, ...]) -> Table:
@@ -93,8 +124,21 @@ def _table(parent: Table, name: str, keys: tuple[str, ...]) -> Table:
     return t
 
 
+def _typed_table(parent: Table, name: str, types: dict[str, tuple[str, ...]]) -> tuple[Table, str]:
+    """A table with a ``type`` (one of ``types``) and that type's keys only; its type."""
+    every = tuple(dict.fromkeys(k for keys in types.values() for k in keys))
+    t = _table(parent, name, ("type", *every))
+    if not t.has("type"):
+        raise t.error("type", f"missing (one of {', '.join(types)})")
+    kind = t.string("type", choices=tuple(types))
+    for key in t.raw:
+        if key != "type" and key not in types[kind]:
+            raise t.error(key, f"not a key of type {kind!r} (its keys: {', '.join(types[kind])})")
+    return t, kind
+
+
 def _vector(t: Table, name: str, dim: int) -> tuple[float, ...]:
-    """A position or velocity: 2 or 3 numbers, at least ``dim``."""
+    """A position or velocity: 2 or 3 finite numbers, at least ``dim``."""
     if not t.has(name):
         raise t.missing(name, "a list of 2 or 3 numbers")
     v = t.get(name)
@@ -102,37 +146,51 @@ def _vector(t: Table, name: str, dim: int) -> tuple[float, ...]:
     ok = ok and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)
     if not ok:
         raise t.error(name, "must be a list of 2 or 3 numbers")
+    out = tuple(as_float(c) for c in v)
+    if not all(c is not None and math.isfinite(c) for c in out):
+        raise t.error(name, f"must be finite numbers, got {show(v)}")
     if len(v) < dim:
         raise t.error(name, f"needs {dim} components for a 3-D problem")
-    return tuple(float(c) for c in v)
+    return tuple(float(c) for c in out if c is not None)
 
 
 def config_from_mapping(table: Mapping[str, Any], source: str) -> ExactConfig:
     """Validate an ``[exact]`` problem-file table and build an :class:`ExactConfig`.
 
     Accepts the ``[exact]`` table itself or a whole problem file containing it. Units: AU, days,
-    degrees; ``mu`` in AU^3/day^2. The schema is shown by problems/exact_*.toml.
+    degrees; ``mu`` in AU^3/day^2. docs/problem-files.md lists the keys; problems/exact_*.toml
+    are examples.
 
     Raises
     ------
     InputError
         Naming ``exact.<key>``: unknown keys, bad numbers, zero phases, contradictory boundary
         conditions (e.g. a planar problem with a latitude target, a start or target off the
-        sphere constraint) or an unreachable terminal set (inside the Sun's radius).
+        sphere constraint), an unreachable terminal set (inside the Sun's radius) or a problem
+        beyond the stated limits (:data:`MAX_INTERVALS` intervals per mesh).
     """
     if "exact" in table and isinstance(table["exact"], Mapping):
         table = table["exact"]
     top = Table(table, "exact", source, required=True)
     top.done(allowed_extra=_TOP_KEYS)  # first: a misspelt key must not surface as another error
-    mu = top.number("mu", MU_SUN)
+    mu = top.number("mu", MU_SUN, gt=0)
     beta = top.number("beta")
-    if mu <= 0:
-        raise top.error("mu", "must be > 0")
     if not 0 < beta < 1:
         raise top.error("beta", f"must be in (0, 1), got {beta:g}")
     planar = top.boolean("planar", False)
-    initial = _parse_initial(_table(top, "initial", _INITIAL_KEYS), planar)
-    terminal = _parse_terminal(_table(top, "terminal", _TERMINAL_KEYS), planar)
+    initial = _parse_initial(*_typed_table(top, "initial", _INITIAL_TYPES), planar, beta, mu)
+    terminal = _parse_terminal(*_typed_table(top, "terminal", _TERMINAL_TYPES), planar)
+    if (
+        isinstance(terminal, CircularTarget)
+        and terminal.inclination_deg is None
+        and not planar
+        and _no_plane(initial, beta, mu)
+    ):
+        raise top.error(
+            "terminal",
+            "the start has no orbital plane (r x v = 0), so a coplanar circular target is "
+            "undefined: give inclination_deg",
+        )
     sphere = None
     if top.has("sphere"):
         if planar:
@@ -141,10 +199,10 @@ def config_from_mapping(table: Mapping[str, Any], source: str) -> ExactConfig:
         probe = ExactConfig(beta=beta, initial=initial, terminal=terminal, mu=mu)
         _check_on_sphere(top, sphere, probe)
     phases = _parse_phases(top)
-    mesh_factors = _parse_mesh_factors(top)
-    guess: PropagatedGuess | SpiralGuess | SemiAnalyticGuess = PropagatedGuess()
+    mesh_factors = _parse_mesh_factors(top, phases)
+    guess: Guess = PropagatedGuess()
     if top.has("guess"):
-        guess = _parse_guess(_table(top, "guess", _GUESS_KEYS), initial)
+        guess = _parse_guess(*_typed_table(top, "guess", _GUESS_TYPES), initial, beta, mu)
     solver = SolverOptions()
     if top.has("solver"):
         solver = _parse_solver(_table(top, "solver", _SOLVER_KEYS))
@@ -159,50 +217,131 @@ def config_from_mapping(table: Mapping[str, Any], source: str) -> ExactConfig:
         guess=guess,
         mesh_factors=mesh_factors,
         solver=solver,
-        name=str(top.get("name", "")),
+        name=top.string("name", ""),
         **_parse_mesh_options(top),
     )
 
 
-def _parse_initial(t: Table, planar: bool) -> Initial:
-    """``[exact.initial]``: a state, a circular orbit or the semi-analytic sphere state."""
+def _no_plane(initial: Initial, beta: float, mu: float) -> bool:
+    x0 = _canonical_initial(ExactConfig(beta, initial, CircularTarget(1.0), mu=mu))
+    return bool(np.linalg.norm(np.cross(x0[:3], x0[3:])) == 0.0)
+
+
+def _parse_initial(t: Table, kind: str, planar: bool, beta: float, mu: float) -> Initial:
+    """``[exact.initial]``: a state, a circular orbit, orbital elements or the semi-analytic
+    sphere state."""
     dim = 2 if planar else 3
-    kind = t.string("type", choices=("state", "circular", "semi_analytic_sphere"))
     initial: Initial
     if kind == "state":
         initial = StateInitial(_vector(t, "position", dim), _vector(t, "velocity", dim))
-        r0 = float(np.linalg.norm(initial.position[:dim]))
     elif kind == "circular":
-        initial = CircularInitial(t.number("radius"), t.number("inclination_deg", 0.0))
-        r0 = initial.radius
+        initial = CircularInitial(
+            t.number("radius", gt=0), t.number("inclination_deg", 0.0, ge=0, le=180)
+        )
         if planar and initial.inclination_deg != 0.0:
             raise t.error("inclination_deg", "a planar problem has no inclination")
+    elif kind == "elements":
+        initial = _parse_initial_elements(t, planar)
     else:
-        if planar:
-            raise t.error("type", "a sphere start needs a 3-D problem")
-        initial = SemiAnalyticSphereInitial(
-            t.number("theta_deg"),
-            t.number("k"),
-            t.number("cone_deg", OPTIMAL_CONE_DEG),
-            t.number("a", 0.5),
-            t.number("R", 0.5),
-        )
-        if not 0 < initial.theta_deg < 90:
-            raise t.error("theta_deg", "must be in (0, 90) deg (pole excluded)")
-        if not -90 < initial.cone_deg < 0:
-            raise t.error("cone_deg", "must be in (-90, 0) deg (NOTES: signs)")
-        th = math.radians(initial.theta_deg)
-        r0 = initial.a * math.cos(th) + math.sqrt(initial.R**2 - initial.a**2 * math.sin(th) ** 2)
+        initial = _parse_sphere_start(t, planar, beta, mu)
+    x0 = _canonical_initial(ExactConfig(beta, initial, CircularTarget(1.0), mu=mu, planar=planar))
+    r0 = float(np.linalg.norm(x0[:dim]))
     if r0 <= SUN_RADIUS_AU:
         raise InputError(t.source, t.path, f"starts inside the Sun (r = {r0:g} AU)")
     return initial
 
 
-def _parse_terminal(t: Table, planar: bool) -> Terminal:
-    """``[exact.terminal]``: a point (with or without velocity), a radius and latitude, or a
-    circular orbit."""
+def _parse_initial_elements(t: Table, planar: bool) -> ElementsInitial:
+    """``[exact.initial]`` of type ``elements``: every element given (the periapsis only if
+    e > 0; the inclination and node only in 3-D)."""
+    a, e, inc, node, peri = _parse_elements(t, planar)
+    if not planar:
+        if inc is None:
+            raise t.missing("inclination_deg", "a number")
+        if node is None:
+            raise t.missing("node_deg", "a number")
+    if e > 0 and peri is None:
+        raise t.missing("periapsis_deg", "for e > 0, a number")
+    nu = t.number("true_anomaly_deg", ge=-360, le=360)
+    return ElementsInitial(a, e, inc or 0.0, node or 0.0, peri, nu)
+
+
+def _parse_elements(
+    t: Table, planar: bool
+) -> tuple[float, float, float | None, float | None, float | None]:
+    """``a``, ``e`` and the optional angles of an elements table (a bound orbit whose periapsis
+    is outside the Sun); angles not given are None."""
+    a = t.number("a")
+    if not a > 0:
+        raise t.error("a", f"must be > 0 AU (the semi-major axis of a bound orbit), got {a:g}")
+    e = t.number("e")
+    if e < 0:
+        raise t.error("e", f"must be >= 0, got {e:g}")
+    if e >= 1:
+        raise t.error(
+            "e",
+            f"must be < 1, got {e:g}: e >= 1 is a parabolic or hyperbolic orbit, unbound "
+            "(no semi-major axis a > 0, energy -mu/(2a)); only elliptic orbits are accepted",
+        )
+    if planar:
+        for key in ("inclination_deg", "node_deg"):
+            if t.has(key):
+                raise t.error(key, "a planar problem has no inclination or node (omit it)")
+    inc = t.number("inclination_deg", ge=0, le=180) if t.has("inclination_deg") else None
+    node = t.number("node_deg", ge=-360, le=360) if t.has("node_deg") else None
+    peri = None
+    if t.has("periapsis_deg"):
+        if e == 0:
+            raise t.error(
+                "periapsis_deg",
+                "undefined for a circular orbit (e = 0): omit it (or give e > 0)",
+            )
+        peri = t.number("periapsis_deg", ge=-360, le=360)
+    rp = a * (1.0 - e)
+    if rp <= SUN_RADIUS_AU:
+        raise t.error(
+            "e" if e > 0 else "a",
+            f"the periapsis a (1 - e) = {rp:g} AU is inside the Sun ({SUN_RADIUS_AU} AU)",
+        )
+    return a, e, inc, node, peri
+
+
+def _parse_sphere_start(t: Table, planar: bool, beta: float, mu: float) -> Initial:
+    """``[exact.initial]`` of type ``semi_analytic_sphere``: a point of the sphere where the
+    semi-analytic state exists (theta_dot^2 > 0 in Eq 9)."""
+    if planar:
+        raise t.error("type", "a sphere start needs a 3-D problem")
+    ini = SemiAnalyticSphereInitial(
+        t.number("theta_deg", gt=0, lt=90),
+        t.number("k"),
+        t.number("cone_deg", OPTIMAL_CONE_DEG),
+        t.number("a", 0.5, gt=0),
+        t.number("R", 0.5, gt=0),
+    )
+    if not -90 < ini.cone_deg < 0:
+        raise t.error("cone_deg", "must be in (-90, 0) deg (NOTES: signs)")
+    reach = ini.a * math.sin(math.radians(ini.theta_deg))
+    if not ini.R > reach:
+        raise t.error(
+            "R",
+            f"the sphere has no point at theta_deg = {ini.theta_deg:g}: "
+            f"R must exceed a sin(theta) = {reach:.6g} AU (Eq 17), got {ini.R:g}",
+        )
+    with np.errstate(all="ignore"):
+        x0 = _canonical_initial(ExactConfig(beta, ini, CircularTarget(1.0), mu=mu))
+    if not np.all(np.isfinite(x0)):
+        raise t.error(
+            "k",
+            f"the semi-analytic state does not exist at theta_deg = {ini.theta_deg:g} "
+            "for this k and cone_deg (theta_dot^2 <= 0, Eq 9)",
+        )
+    return ini
+
+
+def _parse_terminal(t: Table, kind: str, planar: bool) -> Terminal:
+    """``[exact.terminal]``: a point (with or without velocity), a radius and latitude, a
+    circular orbit or an orbit by its elements."""
     dim = 2 if planar else 3
-    kind = t.string("type", choices=("point", "radius_latitude", "circular"))
     terminal: Terminal
     if kind == "point":
         vel = _vector(t, "velocity", dim) if t.has("velocity") else None
@@ -215,14 +354,12 @@ def _parse_terminal(t: Table, planar: bool) -> Terminal:
         rf = terminal.radius
         if not 0 < terminal.theta_deg < 180:
             raise t.error("theta_deg", "must be in (0, 180) deg")
-    else:
-        inc = None
-        if t.get("inclination_deg") is not None:
-            inc = t.number("inclination_deg")
-            if planar:
-                raise t.error("inclination_deg", "a planar problem is coplanar")
-        terminal = CircularTarget(t.number("radius"), inc)
+    elif kind == "circular":
+        terminal = _parse_circular_target(t, planar)
         rf = terminal.radius
+    else:
+        terminal = _parse_elements_target(t, planar)
+        rf = terminal.a * (1.0 - terminal.e)
     if rf <= SUN_RADIUS_AU:
         raise InputError(
             t.source, t.path, f"unreachable: r = {rf:g} AU is inside the Sun ({SUN_RADIUS_AU} AU)"
@@ -230,12 +367,42 @@ def _parse_terminal(t: Table, planar: bool) -> Terminal:
     return terminal
 
 
+def _parse_circular_target(t: Table, planar: bool) -> CircularTarget:
+    """A circular orbit: coplanar with the start, or of given inclination (node free or given)."""
+    inc = node = None
+    if planar:
+        for key in ("inclination_deg", "node_deg"):
+            if t.has(key):
+                raise t.error(key, "a planar problem is coplanar (omit it)")
+    if t.has("inclination_deg"):
+        inc = t.number("inclination_deg", ge=0, le=180)
+    if t.has("node_deg"):
+        if inc is None:
+            raise t.error("node_deg", "needs inclination_deg (the node of which plane?)")
+        node = t.number("node_deg", ge=-360, le=360)
+    return CircularTarget(t.number("radius"), inc, node)
+
+
+def _parse_elements_target(t: Table, planar: bool) -> ElementsTarget:
+    """An orbit by its elements, the true anomaly free: ``a``, ``e`` (and in 3-D the
+    inclination) given, the node and the periapsis each free or given."""
+    a, e, inc, node, peri = _parse_elements(t, planar)
+    if not planar:
+        if inc is None:
+            raise t.missing("inclination_deg", "in 3-D, a number")
+        if peri is not None and node is None and inc in (0.0, 180.0):
+            raise t.error(
+                "periapsis_deg",
+                "needs node_deg when inclination_deg is 0 or 180: the node of an equatorial "
+                "orbit is undefined (node_deg then sets the direction periapsis_deg is "
+                "measured from)",
+            )
+    return ElementsTarget(a, e, inc, node, peri)
+
+
 def _parse_sphere(t: Table) -> SphereConstraint:
     """``[exact.sphere]``: the path constraint of Eq 13."""
-    sphere = SphereConstraint(t.number("a"), t.number("R"))
-    if sphere.R <= 0:
-        raise t.error("R", "must be > 0")
-    return sphere
+    return SphereConstraint(t.number("a"), t.number("R", gt=0))
 
 
 def _check_on_sphere(top: Table, sphere: SphereConstraint, probe: ExactConfig) -> None:
@@ -255,13 +422,16 @@ def _check_on_sphere(top: Table, sphere: SphereConstraint, probe: ExactConfig) -
     elif isinstance(terminal, PointTarget):
         pt = np.asarray(terminal.position, float)
     else:
-        raise top.error("terminal.type", "a circular target cannot lie on the sphere")
+        raise top.error(
+            "terminal.type", "an orbit target (circular, elements) cannot lie on the sphere"
+        )
     if abs(np.linalg.norm(pt - c) - sphere.R) > 1e-9:
         raise top.error("terminal", "contradicts exact.sphere: the target is off the sphere")
 
 
 def _parse_phases(top: Table) -> tuple[PhaseSpec, ...]:
-    """``[[exact.phases]]``: at least one phase (default: one of 60 intervals)."""
+    """``[[exact.phases]]``: at least one phase (default: one of 60 intervals), at most
+    :data:`MAX_INTERVALS` intervals in all."""
     tp = top.get("phases", [{}])
     if not isinstance(tp, list) or not tp:
         raise top.error("phases", "needs at least one phase ([[exact.phases]])")
@@ -269,54 +439,94 @@ def _parse_phases(top: Table) -> tuple[PhaseSpec, ...]:
     for i, raw in enumerate(tp):
         ph = Table(raw, f"{top.key('phases')}[{i}]", top.source)
         ph.done(allowed_extra=_PHASE_KEYS)
-        n = ph.integer("n_intervals", 60, ge=4)
+        n = ph.integer(
+            "n_intervals", 60, ge=4, le=MAX_INTERVALS, limit="the memory of the NLP's build"
+        )
         fc = None
         if ph.get("fixed_cone_deg") is not None:
-            fc = ph.number("fixed_cone_deg")
-            if not -90 < fc < 90:
-                raise ph.error("fixed_cone_deg", "must be in (-90, 90) deg")
+            fc = ph.number("fixed_cone_deg", gt=-90, lt=90)
         cmin = ph.number("cone_min_deg", 0.0)
         cmax = ph.number("cone_max_deg", 90.0)
         if not 0 <= cmin < cmax <= 90:
             raise ph.error("cone_max_deg", "need 0 <= cone_min_deg < cone_max_deg <= 90")
         phases.append(PhaseSpec(n, fc, cmin, cmax))
+        total = sum(p.n_intervals for p in phases)
+        if total > MAX_INTERVALS:
+            raise top.error(
+                "phases",
+                f"{total} intervals in all phases; at most {MAX_INTERVALS} per mesh "
+                "(the memory of the NLP's build)",
+            )
     return tuple(phases)
 
 
-def _parse_mesh_factors(top: Table) -> tuple[float, ...]:
-    """``mesh_factors``: the meshes solved in turn, as fractions of each phase's intervals."""
+def _parse_mesh_factors(top: Table, phases: tuple[PhaseSpec, ...]) -> tuple[float, ...]:
+    """``mesh_factors``: the meshes solved in turn, as fractions of each phase's intervals
+    (at most :data:`MAX_MESHES`, each of at most :data:`MAX_INTERVALS` intervals)."""
     mf = top.get("mesh_factors", [0.25, 1.0])
-    if (
-        not isinstance(mf, list)
-        or not mf
-        or not all(isinstance(f, (int, float)) and not isinstance(f, bool) and f > 0 for f in mf)
-    ):
-        raise top.error("mesh_factors", "must be a non-empty list of numbers > 0")
-    return tuple(float(f) for f in mf)
+    if not isinstance(mf, list) or not mf or len(mf) > MAX_MESHES:
+        raise top.error("mesh_factors", f"must be a list of 1 to {MAX_MESHES} numbers > 0")
+    out = []
+    for i, f in enumerate(mf):
+        v = None if isinstance(f, bool) or not isinstance(f, (int, float)) else as_float(f)
+        if v is None or not math.isfinite(v) or v <= 0:
+            raise top.error("mesh_factors", f"item {i} must be a finite number > 0, got {show(f)}")
+        total = sum(max(4, round(ph.n_intervals * v)) for ph in phases)
+        if total > MAX_INTERVALS:
+            raise top.error(
+                "mesh_factors",
+                f"item {i} ({v:g}) gives a mesh of {total} intervals; at most {MAX_INTERVALS} "
+                "(the memory of the NLP's build)",
+            )
+        out.append(v)
+    return tuple(out)
 
 
-def _parse_guess(t: Table, initial: Initial) -> PropagatedGuess | SpiralGuess | SemiAnalyticGuess:
+def _parse_guess(t: Table, kind: str, initial: Initial, beta: float, mu: float) -> Guess:
     """``[exact.guess]``: a propagated steering law, a spiral or the semi-analytic trajectory."""
-    kind = t.string("type", choices=("propagated", "spiral", "semi_analytic"))
+
+    def duration() -> float:
+        return t.number("duration_days", gt=0, le=MAX_GUESS_DAYS)
+
     if kind == "propagated":
-        duration = t.number("duration_days") if t.has("duration_days") else None
-        return PropagatedGuess(t.number("cone_deg", 35.26), duration)
+        d = duration() if t.has("duration_days") else None
+        return PropagatedGuess(t.number("cone_deg", 35.26, gt=-90, lt=90), d)
     if kind == "spiral":
-        return SpiralGuess(t.number("duration_days"), t.number("cone_deg", 35.26))
+        return SpiralGuess(duration(), t.number("cone_deg", 35.26, gt=-90, lt=90))
     if not isinstance(initial, SemiAnalyticSphereInitial):
         raise t.error("type", "needs exact.initial.type = 'semi_analytic_sphere'")
-    return SemiAnalyticGuess(t.number("theta_end_deg", 80.0))
+    theta_end = t.number("theta_end_deg", 80.0, gt=initial.theta_deg, lt=180)
+    ini = initial
+    th = np.radians(np.linspace(ini.theta_deg, theta_end, 1001))
+    with np.errstate(invalid="ignore"):
+        r = ini.a * np.cos(th) + np.sqrt(ini.R**2 - ini.a**2 * np.sin(th) ** 2)
+    if not np.all(r > SUN_RADIUS_AU):
+        raise t.error(
+            "theta_end_deg",
+            f"the sphere (a = {ini.a:g}, R = {ini.R:g} AU, Eq 17) ends before {theta_end:g} deg",
+        )
+    with np.errstate(all="ignore"):
+        sa = semi_analytic_sphere_periodic(
+            ini.theta_deg, theta_end, ini.k, ini.cone_deg, beta, mu, ini.a, ini.R, n_grid=4001
+        )
+    if not all(np.all(np.isfinite(sa[k])) for k in ("time", "position", "velocity")):
+        raise t.error(
+            "theta_end_deg",
+            f"the semi-analytic trajectory does not reach {theta_end:g} deg "
+            "(the sphere ends or theta_dot^2 <= 0, Eq 9, before it)",
+        )
+    return SemiAnalyticGuess(theta_end)
 
 
 def _parse_solver(t: Table) -> SolverOptions:
     """``[exact.solver]``: IPOPT's options."""
     return SolverOptions(
-        max_iter=int(t.number("max_iter", 3000)),
-        tol=t.number("tol", 1e-10),
-        constr_viol_tol=t.number("constr_viol_tol", 1e-10),
-        print_level=int(t.number("print_level", 0)),
-        output_file=str(t.get("output_file")) if t.has("output_file") else None,
-        max_cpu_time=t.number("max_cpu_time", 600.0),
+        max_iter=t.integer("max_iter", 3000, ge=0, le=1_000_000),
+        tol=t.number("tol", 1e-10, gt=0),
+        constr_viol_tol=t.number("constr_viol_tol", 1e-10, gt=0),
+        print_level=t.integer("print_level", 0, ge=0, le=12),
+        output_file=t.string("output_file") if t.has("output_file") else None,
+        max_cpu_time=t.number("max_cpu_time", 600.0, gt=0),
     )
 
 
@@ -324,17 +534,10 @@ def _parse_mesh_options(top: Table) -> dict[str, Any]:
     """The collocation and refinement keys of ``[exact]`` (ExactConfig's keyword arguments)."""
     opts: dict[str, Any] = {}
     for key, default in (("collocation_points", 5), ("coarse_collocation_points", 3)):
-        v = top.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, int) or not 2 <= v <= 9:
-            raise top.error(key, "must be an integer in [2, 9]")
-        opts[key] = v
-    opts["residual_tol"] = top.number("residual_tol", 2e-7)
-    if opts["residual_tol"] <= 0:
-        raise top.error("residual_tol", "must be > 0")
-    opts["max_refinements"] = top.integer("max_refinements", 4, ge=0)
-    opts["mesh_sundman_power"] = top.number("mesh_sundman_power", 0.0)
-    if not 0 <= opts["mesh_sundman_power"] <= 3:
-        raise top.error("mesh_sundman_power", "must be in [0, 3]")
+        opts[key] = top.integer(key, default, ge=2, le=9)
+    opts["residual_tol"] = top.number("residual_tol", 2e-7, gt=0)
+    opts["max_refinements"] = top.integer("max_refinements", 4, ge=0, le=MAX_REFINEMENTS)
+    opts["mesh_sundman_power"] = top.number("mesh_sundman_power", 0.0, ge=0, le=3)
     opts["smooth_final_control"] = top.boolean("smooth_final_control", False)
     opts["warm_barrier"] = top.boolean("warm_barrier", False)
     return opts
