@@ -379,3 +379,14 @@ def test_read_problem_file_keeps_its_numbers(tmp_path: Path) -> None:
     path = tmp_path / "t.json"
     path.write_text(json.dumps(raw))
     assert read_json(path) == raw
+
+
+@pytest.mark.parametrize("key", ["derivative_points", "control_spline_degree"])
+def test_verifier_orders_beyond_their_limit_are_refused(key: str, tmp_path: Path) -> None:
+    """Found by scripts/fuzz_cli.py: 10**6 stencil points or a degree-10**6 spline ran until
+    the memory budget; the verifier's integer settings now have upper limits."""
+    from sail_nlp.verify import VerificationThresholds
+
+    with pytest.raises(InputError, match="must be an integer from 2 to"):
+        VerificationThresholds.from_mapping({key: 10**6}, "p.toml")
+    assert VerificationThresholds.from_mapping({key: 9}, "p.toml") is not None

@@ -9,6 +9,9 @@ from typing import Any
 from sail_nlp.inputs.errors import InputError
 from sail_nlp.verify.schema import _number
 
+#: Upper limits of the integer settings (issue 11: sizes refused up front).
+_MAX_ORDER = {"derivative_points": 25, "control_spline_degree": 15}
+
 
 @dataclass(frozen=True)
 class VerificationThresholds:
@@ -95,8 +98,11 @@ class VerificationThresholds:
             if name not in known:
                 raise InputError(source, key, f"unknown key (known: {', '.join(known)})")
             if name in ("derivative_points", "control_spline_degree"):
-                if isinstance(value, bool) or not isinstance(value, int) or value < 2:
-                    raise InputError(source, key, "must be an integer >= 2")
+                # a stencil or spline of this order is already ill-conditioned in float64 (and
+                # 10**6 points would build a 10**6-point stencil per sample)
+                top = _MAX_ORDER[name]
+                if isinstance(value, bool) or not isinstance(value, int) or not 2 <= value <= top:
+                    raise InputError(source, key, f"must be an integer from 2 to {top}")
                 values[name] = value
             else:
                 x = _number(value, source, key)
