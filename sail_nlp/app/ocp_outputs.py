@@ -55,6 +55,23 @@ def _with_phi(trajectory: dict[str, Any]) -> dict[str, Any]:
     return {**trajectory, "phi": np.unwrap(np.arctan2(p[:, 1], p[:, 0])).tolist()}
 
 
+def _conic(r: np.ndarray, v: np.ndarray, mu: float, n: int = 361) -> np.ndarray:
+    """Points (n x 3, AU) of the two-body orbit through the state (r, v): the target orbit of an
+    elements terminal set, which the final state lies on (the conic equation r = p/(1 + e cos nu)
+    in the perifocal frame)."""
+    r3, v3 = np.zeros(3), np.zeros(3)
+    r3[: len(r)], v3[: len(v)] = r, v
+    h = np.cross(r3, v3)
+    e_vec = np.cross(v3, h) / mu - r3 / np.linalg.norm(r3)
+    e = float(np.linalg.norm(e_vec))
+    p_semi = float(h @ h) / mu
+    P = e_vec / e if e > 1e-12 else r3 / np.linalg.norm(r3)
+    Q = np.cross(h / np.linalg.norm(h), P)
+    nu = np.linspace(0.0, 2.0 * np.pi, n)
+    rad = p_semi / (1.0 + min(e, 0.999999) * np.cos(nu))
+    return rad[:, None] * (np.cos(nu)[:, None] * P + np.sin(nu)[:, None] * Q)
+
+
 def mission_sets(config: ExactConfig, result: ExactResult) -> dict[str, Any]:
     """Departure and target sets (and the sphere constraint) as
     :func:`sail_nlp.app.plots.plot_mission_views` takes them.
@@ -85,9 +102,14 @@ def mission_sets(config: ExactConfig, result: ExactResult) -> dict[str, Any]:
         target = {"kind": "sphere", "radius": t.radius, "note": note}
     elif isinstance(t, RadiusLatitudeTarget):
         target = {"kind": "radius_latitude", "radius": t.radius, "theta_deg": t.theta_deg}
-    else:
-        assert isinstance(t, PointTarget)
+    elif isinstance(t, PointTarget):
         target = {"kind": "point", "position": list(t.position)}
+    else:  # an orbit given by its elements: draw the two-body orbit the trajectory ends on
+        pf, vf = s["position"][-1], s["velocity"][-1]
+        note = f"a = {t.a:g} AU, e = {t.e:g}" + (
+            "" if t.inclination_deg is None else f", i = {t.inclination_deg:g} deg"
+        )
+        target = {"kind": "curve", "points": _conic(pf, vf, config.mu).tolist(), "note": note}
     sphere = None if config.sphere is None else {"a": config.sphere.a, "R": config.sphere.R}
     return {"departure": departure, "target": target, "sphere": sphere}
 

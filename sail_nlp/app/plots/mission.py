@@ -11,6 +11,8 @@ departure and target sets (built by :func:`sail_nlp.app.ocp_outputs.mission_sets
 - ``{"kind": "radius_latitude", "radius": r, "theta_deg": t}``: the circle ``|r| = r``,
   ``theta = t``;
 - ``{"kind": "point", "position": p}``: one point.
+- ``{"kind": "curve", "points": [[x, y, z], ...], "note": text}``: an orbit given by its points
+  (the two-body orbit of an elements target).
 """
 
 from __future__ import annotations
@@ -86,6 +88,12 @@ def _draw_set(top: Any, side: Any | None, spec: Mapping[str, Any], role: str, co
         top.plot(rho * np.cos(_U), rho * np.sin(_U), label=label, **style)
         if side is not None:
             side.plot([rho], [z], "x", ms=8, mew=1.5, color=color)
+    elif kind == "curve":  # an orbit given by its points (an elements target)
+        c = np.asarray(spec["points"], dtype=float)
+        label = f"{role} orbit" + (f": {spec['note']}" if spec.get("note") else "")
+        top.plot(c[:, 0], c[:, 1], label=label, **style)
+        if side is not None:
+            side.plot(*_side(c), **style)
     else:  # a point
         q = np.asarray(spec["position"], dtype=float)
         q = np.concatenate([q, np.zeros(3 - q.size)])
