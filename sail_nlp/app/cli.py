@@ -329,6 +329,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="output directory (default runs/NAME-exact)")
     p.add_argument("--no-verify", action="store_true", help="skip the independent verification")
     p.set_defaults(func=_lazy("sail_nlp.app.ocp", "cmd_ocp"))
+
+    p = sub.add_parser("refine", help="exact-dynamics counterpart of a semi-analytic solution")
+    p.add_argument("solution", help="solution.json written by `sail-nlp solve`")
+    p.add_argument("--out", help="output directory (default: beside it, NAME-exact)")
+    p.add_argument("--theta-start", type=float, help="start of the leg, deg (default 20)")
+    p.set_defaults(func=_lazy("sail_nlp.app.refine", "cmd_refine"))
     return parser
 
 
