@@ -32,7 +32,8 @@ def semi_analytic(tmp_path_factory: pytest.TempPathFactory) -> Path:
     assert text != PROBE_FILE.read_text()
     problem = base / "solar_probe.toml"
     problem.write_text(text)
-    assert main(["solve", str(problem), "--stages", "1", "--out", str(base / "probe-1")]) == 0
+    # 3: converged, does not fly (the semi-analytic trajectory does not satisfy Eq 1; issue 13)
+    assert main(["solve", str(problem), "--stages", "1", "--out", str(base / "probe-1")]) == 3
     return base / "probe-1" / "solution.json"
 
 
