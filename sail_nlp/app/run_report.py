@@ -262,7 +262,7 @@ def report_figures(
         )
         save(
             plots.plot_family_flight_time(
-                values, times, fam.label, theta_end_deg=exists, title=title
+                values, times, fam.label, parameter=fam.parameter, theta_end_deg=exists, title=title
             ),
             "family_flight_time.png",
             "Flight time against the family parameter"
