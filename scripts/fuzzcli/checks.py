@@ -10,7 +10,7 @@ import os
 from collections.abc import Callable
 from pathlib import Path
 
-from fuzzcli.model import MARKER, OWN_ENTRIES, VERIFY_FIGURES, Result
+from fuzzcli.model import MARKER, OK, OWN_ENTRIES, VERIFY_FIGURES, Result
 
 Check = Callable[[Path, list[Result]], list[str]]
 
@@ -109,7 +109,7 @@ def check_any_success(name: str) -> Check:
 
     def check(work: Path, results: list[Result]) -> list[str]:
         found = [m] if (m := marker_mismatch(work / name)) else []
-        if not any(r.rc in (0, 1) for r in results):
+        if not any(r.rc in OK for r in results):
             found.append(f"lock: no run succeeded (exit codes {[r.rc for r in results]})")
         if not (work / name / MARKER).exists():
             found.append(f"half-written: {name}/ missing after the runs")

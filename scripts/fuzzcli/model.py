@@ -19,8 +19,10 @@ TRACEBACK = "Traceback (most recent call last)"
 MEMORY_SIGNS = ("MemoryError", "std::bad_alloc", "Cannot allocate memory", "Unable to allocate")
 VERIFY_FILES = ("verification.json", "verification.md")
 VERIFY_FIGURES = ("verification_3d.png", "verification_residuals.png")
-BAD, OK, EITHER = frozenset({2}), frozenset({0, 1}), frozenset({0, 2})
-ANY = frozenset({0, 1, 2})
+# exit codes (README): 0 flies, 1 solver failed, 2 bad input, 3 converged but does not fly
+# (a result, like 0 and 1: the semi-analytic trajectories of the paper end there)
+BAD, OK, EITHER = frozenset({2}), frozenset({0, 1, 3}), frozenset({0, 2, 3})
+ANY = frozenset({0, 1, 2, 3})
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ from fuzzcli.model import (
     MARKER,
     MEMORY_BYTES,
     MEMORY_SIGNS,
+    OK,
     ORPHAN_GRACE_S,
     OWN_ENTRIES,
     STOP_S,
@@ -344,7 +345,7 @@ def make_artifacts(
         d.mkdir(parents=True)
         (d / fname).write_text(text)
         res = run_step(step(*args, "--out", "out", timeout=180), d, d, d, 0)
-        ok = res.rc in (0, 1) and (d / "out" / MARKER).exists()
+        ok = res.rc in OK and (d / "out" / MARKER).exists()
         made[name] = d / "out" if ok else None
         if not ok:
             print(f"artifact {name}: exit {res.rc}: {res.stderr.strip()[-300:]}", file=sys.stderr)
