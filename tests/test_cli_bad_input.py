@@ -443,3 +443,15 @@ def test_sigint_stops_a_long_solve(tmp_path: Path) -> None:
     assert one_line(err) == "interrupted"
     assert not out.exists()
     assert [p.name for p in tmp_path.iterdir()] == ["long.toml"]  # no staged leftovers
+
+
+@pytest.mark.parametrize("command", ["solve", "run", "ocp", "sweep", "verify", "refine"])
+def test_an_empty_out_is_refused(command: str, capsys: pytest.CaptureFixture[str]) -> None:
+    """Found by scripts/fuzz_cli.py: ``--out ''`` was taken as "no --out" and wrote the default
+    directory; it is bad input naming the flag."""
+    with pytest.raises(SystemExit) as stop:
+        main([command, "anything.toml", "--out", ""])
+    assert stop.value.code == 2
+    assert one_line(capsys.readouterr().err) == (
+        "error: --out: must be a directory path, got an empty string"
+    )

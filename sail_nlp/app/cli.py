@@ -307,6 +307,13 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(EXIT_BAD_INPUT, f"error: {message}\n")
 
 
+def _output_path(text: str) -> str:
+    """``--out``: a path; an empty one is refused (it used to mean "the default", silently)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must be a directory path, got an empty string")
+    return text
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="sail-nlp",
@@ -319,7 +326,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("problem", help="problem file (TOML)")
     p.add_argument("--stages", type=int, help="number of stages (overrides control.stages)")
-    p.add_argument("--out", help="output directory (default runs/NAME-Nstage)")
+    p.add_argument("--out", type=_output_path, help="output directory (default runs/NAME-Nstage)")
     p.add_argument("--no-verify", action="store_true", help="skip the independent verification")
     p.set_defaults(func=cmd_solve)
 
@@ -337,7 +344,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=EXIT_CODES_HELP,
     )
     p.add_argument("file", help="solution.json or trajectory file (docs/trajectory-schema.md)")
-    p.add_argument("--out", help="output directory (default: beside FILE)")
+    p.add_argument("--out", type=_output_path, help="output directory (default: beside FILE)")
     p.add_argument("--problem", help="problem file whose [verification] thresholds to use")
     p.set_defaults(func=cmd_verify)
 
@@ -353,7 +360,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=EXIT_CODES_HELP,
     )
     p.add_argument("problem", help="problem file (TOML)")
-    p.add_argument("--out", help="report directory (default runs/NAME)")
+    p.add_argument("--out", type=_output_path, help="report directory (default runs/NAME)")
     p.add_argument("--stages", type=int, help="number of stages (overrides control.stages)")
     p.add_argument("--quick", action="store_true", help="low resolution, for a smoke run")
     p.set_defaults(func=_lazy("sail_nlp.app.run", "cmd_run"))
@@ -362,7 +369,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("problem", help="problem file (TOML) with a [sweep] table")
     p.add_argument("--workers", type=int, help="local worker processes (default: core count)")
     p.add_argument("--scheduler", help="dask.distributed scheduler ADDRESS, or 'local'")
-    p.add_argument("--out", help="output directory (default runs/NAME-sweep)")
+    p.add_argument("--out", type=_output_path, help="output directory (default runs/NAME-sweep)")
     p.add_argument("--resume", action="store_true", help="skip points already in the output")
     p.set_defaults(func=_lazy("sail_nlp.app.sweep", "cmd_sweep"))
 
@@ -372,13 +379,15 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=EXIT_CODES_HELP,
     )
     p.add_argument("problem", help="problem file (TOML) with an [exact] table")
-    p.add_argument("--out", help="output directory (default runs/NAME-exact)")
+    p.add_argument("--out", type=_output_path, help="output directory (default runs/NAME-exact)")
     p.add_argument("--no-verify", action="store_true", help="skip the independent verification")
     p.set_defaults(func=_lazy("sail_nlp.app.ocp", "cmd_ocp"))
 
     p = sub.add_parser("refine", help="exact-dynamics counterpart of a semi-analytic solution")
     p.add_argument("solution", help="solution.json written by `sail-nlp solve`")
-    p.add_argument("--out", help="output directory (default: beside it, NAME-exact)")
+    p.add_argument(
+        "--out", type=_output_path, help="output directory (default: beside it, NAME-exact)"
+    )
     p.add_argument("--theta-start", type=float, help="start of the leg, deg (default 20)")
     p.set_defaults(func=_lazy("sail_nlp.app.refine", "cmd_refine"))
     return parser
