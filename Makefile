@@ -14,14 +14,25 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-## The main job: the paper's solar probe (Section 4), 1 to 4 stages, verified, and Table 1.
+## The main job: the paper's solar probe (Section 4), 1 to 4 stages, verified, and Table 1;
+## then each row's exact-dynamics counterpart (sail-nlp refine: Eq 1, verified) next to it.
 probe: $(STAMP)
 	@for n in 1 2 3 4; do \
 	  $(BIN)/sail-nlp solve problems/solar_probe.toml --stages $$n --out runs/solar_probe-$$n; \
 	  rc=$$?; [ $$rc -eq 0 ] || [ $$rc -eq 3 ] || exit $$rc; \
 	done; \
-	$(BIN)/python scripts/reproduce_table1.py --out docs/table1.md
-	@echo "results in runs/solar_probe-{1,2,3,4}/ and docs/table1.md"
+	unverified=""; \
+	for n in 1 2 3 4; do \
+	  $(BIN)/sail-nlp refine runs/solar_probe-$$n/solution.json --out runs/solar_probe-$$n-exact \
+	    || unverified="$$unverified $$n"; \
+	done; \
+	$(BIN)/python scripts/reproduce_table1.py --out docs/table1.md; \
+	echo "results in runs/solar_probe-{1,2,3,4}/, their exact counterparts in"; \
+	echo "runs/solar_probe-{1,2,3,4}-exact/ and docs/table1.md"; \
+	if [ -n "$$unverified" ]; then \
+	  echo "no verified exact counterpart for stages:$$unverified (see comparison.md)" >&2; \
+	  exit 1; \
+	fi
 
 ## Default test run (a few minutes at most on 2 cores); slow tests are excluded.
 test: $(STAMP)

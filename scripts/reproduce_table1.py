@@ -3,9 +3,10 @@
 Writes docs/table1.md (through sail_nlp.app.io): Table 1 next to our optima (k, transition points
 (r, theta, phi), flight times), the paper's own parameters evaluated with our Eq 12, the effect of
 the cone angle misprint, the optimum with the k bound lifted, 8 and 16 stages, and the free
-control law.
+control law; and, next to Table 1, each row's exact-dynamics counterpart as `sail-nlp refine`
+wrote it (`make probe`: runs/solar_probe-N-exact/comparison.json).
 
-    python scripts/reproduce_table1.py [--out docs/table1.md]
+    python scripts/reproduce_table1.py [--out docs/table1.md] [--runs runs]
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from pathlib import Path
 from scipy.optimize import brentq
 
 from sail_nlp.app import io
+from sail_nlp.inputs.errors import InputError
 from sail_nlp.surface.solve import evaluate, solve
 from sail_nlp.surface.spec import Problem, parse_problem
 
@@ -80,9 +82,59 @@ def phi_reference_matching_paper(problem: Problem) -> float:
     return brentq(miss, 0.5, 5.0, xtol=1e-10)
 
 
+def exact_section(runs: Path) -> list[str]:
+    """Each row's semi-analytic leg time next to its exact counterpart (``sail-nlp refine``)."""
+    lines = ["## The exact-dynamics counterpart of each row (`sail-nlp refine`)\n"]
+    lines.append(
+        "The rows above satisfy the paper's model, not Eq 1 (docs/verification.md). "
+        "`make probe` re-solves each row's semi-analytic solution (`runs/solar_probe-N/"
+        "solution.json`, the optimum of the row) with the exact dynamics of Eq 1 "
+        "(`sail-nlp refine`, docs/exact.md) for the same leg: from its first sample at theta >= "
+        "20 deg, where the semi-analytic state is bound (NOTES; near the pole it is not), to its "
+        "last sample (r = cos 80 deg AU at theta = 80 deg), with the same sail, once with the cone "
+        "free and once held at the surface model's cone. The semi-analytic time of that leg is the "
+        "difference of the two samples' times; the flight from the pole is the time above. "
+        "Verification: the independent verifier, default thresholds, on the same leg.\n"
+    )
+    lines.append(
+        "| stages | leg start: theta (deg), t (d) | semi-analytic leg (d) | verified? | "
+        "exact, free cone (d) | verified? | exact, fixed cone (d) | verified? |"
+    )
+    lines.append("|---|---|---|---|---|---|---|---|")
+
+    def days(v: dict) -> str:
+        t = v.get("flight_time_days")
+        return "-" if t is None else f"{t:.4f}"
+
+    def yes(ok: bool | None) -> str:
+        return "yes" if ok else "**no**"
+
+    for n in (1, 2, 3, 4):
+        path = runs / f"solar_probe-{n}-exact" / "comparison.json"
+        try:
+            comp = io.read_json(path)
+        except InputError:
+            lines.append(
+                f"| {n} | not run (`make probe` writes runs/solar_probe-{n}-exact) | | | | | | |"
+            )
+            continue
+        leg, sa = comp["leg"], comp["semi_analytic"]
+        free, fixed = comp["exact"]["free_cone"], comp["exact"]["fixed_cone"]
+        lines.append(
+            f"| {n} | {leg['theta_start_deg']:.3f}, {leg['time_start_days']:.3f} | "
+            f"{sa['leg_time_days']:.4f} | {yes(sa['leg_verified'])} | {days(free)} | "
+            f"{yes(free['verified'])} | {days(fixed)} | {yes(fixed['verified'])} |"
+        )
+    lines.append("")
+    return lines
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=str(ROOT / "docs" / "table1.md"))
+    parser.add_argument(
+        "--runs", default=str(ROOT / "runs"), help="where make probe wrote solar_probe-N-exact/"
+    )
     args = parser.parse_args()
     t_run = time.perf_counter()
     base = load()
@@ -136,6 +188,7 @@ def main() -> None:
             f"{100 * (res.flight_time_days / row['days'] - 1):+.2f} % |"
         )
     add("")
+    lines.extend(exact_section(Path(args.runs)))
     add("## The paper's own parameters, evaluated with our Eq 12\n")
     add("| stages | paper's time (d) | our Eq 12 at the paper's parameters (d) | difference |")
     add("|---|---|---|---|")

@@ -149,7 +149,7 @@ class Attempt:
             "status": None if res is None else res.status,
             "flight_time_days": None if res is None else res.flight_time_days,
             "verified": self.verified,
-            "failed_checks": [] if self.report is None else [c.name for c in self.report.failed],
+            "failed_checks": None if self.report is None else [c.name for c in self.report.failed],
         }
 
 
