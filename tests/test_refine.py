@@ -141,7 +141,8 @@ def test_a_failed_solve_exits_1_with_every_attempt_recorded_and_nothing_verified
     comp = json.loads((out / "comparison.json").read_text())
     assert comp["exact"]["free_cone"]["verified"] is False
     assert comp["exact"]["fixed_cone"]["verified"] is False
-    assert "NOT verified" in capsys.readouterr().out
+    assert comp["exact"]["free_cone"]["converged"] is False
+    assert "failed, not checked" in capsys.readouterr().out
 
 
 def _bad_inputs(tmp: Path, semi_analytic: Path) -> dict[str, tuple[list[str], str]]:

@@ -383,7 +383,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-verify", action="store_true", help="skip the independent verification")
     p.set_defaults(func=_lazy("sail_nlp.app.ocp", "cmd_ocp"))
 
-    p = sub.add_parser("refine", help="exact-dynamics counterpart of a semi-analytic solution")
+    p = sub.add_parser(
+        "refine",
+        help="exact-dynamics counterpart of a semi-analytic solution",
+        epilog=EXIT_CODES_HELP,
+    )
     p.add_argument("solution", help="solution.json written by `sail-nlp solve`")
     p.add_argument(
         "--out", type=_output_path, help="output directory (default: beside it, NAME-exact)"

@@ -23,8 +23,10 @@ every solve goes through ``ladder.SOLVE`` (one function, ``ExactConfig -> ExactR
 more robust solve ladder can replace :func:`sail_nlp.exact.solve_exact` there and nothing else
 changes. This module is the command: the input, the documents, the output directory.
 
-Exit codes: 0 both variants verified; 1 a variant has no verified attempt (the attempts recorded,
-the best saved unverified); 2 bad input (one line, nothing written).
+Exit codes (:mod:`sail_nlp.app.verdict`, the worst of the two variants): 0 both converged and
+fly (verified); 1 a variant has no converged attempt; 3 converged but does not fly; every attempt
+is recorded and the best is saved, marked ``verified: false``; 2 bad input (one line, nothing
+written).
 """
 
 from __future__ import annotations
@@ -42,9 +44,9 @@ import numpy as np
 from sail_nlp import exact as E
 from sail_nlp.app.refine import ladder
 from sail_nlp.app.refine.ladder import FREE_CONE_MAX_DEG, SAMPLES_PER_INTERVAL, Attempt, Leg
+from sail_nlp.app.verdict import EXIT_BAD_INPUT, both_words, exit_code, worst_exit_code
 from sail_nlp.inputs.errors import InputError
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 SEMI_ANALYTIC_KIND = "sail_nlp.solution/1"
 #: The docs' start: the semi-analytic state is bound from ~11 deg and below circular speed from
 #: ~20 deg on (NOTES, "Singularities at the pole"); docs/exact.md solves the probe from 20 deg.
@@ -205,6 +207,7 @@ def variant_record(attempts: list[Attempt], chosen: Attempt | None, cone: str) -
         "cone": cone,
         "flight_time_days": None if res is None else res.flight_time_days,
         "status": None if res is None else res.status,
+        "converged": res is not None and res.success,
         "verified": chosen is not None and chosen.verified,
         "seed": None if chosen is None else chosen.seed,
         "attempts": len([a for a in attempts if not a.skipped]),
@@ -371,9 +374,10 @@ def cmd_refine(args: argparse.Namespace) -> int:
         }
         io.write_json(tmp / "comparison.json", comparison)
         io.write_text(tmp / "comparison.md", comparison_markdown(comparison))
-    ok = all(v["verified"] for v in comparison["exact"].values())
+    codes = []
     for key, v in comparison["exact"].items():
         t_f = "-" if v["flight_time_days"] is None else f"{v['flight_time_days']:.4f} d"
-        print(f"{key}: {t_f}, {'verified' if v['verified'] else 'NOT verified'}")
+        print(f"{key}: {t_f}, {both_words(v['converged'], v['verified'])}")
+        codes.append(exit_code(v["converged"], v["verified"]))
     print(f"semi-analytic leg {leg.days:.4f} d; {wall:.1f} s -> {out}")
-    return EXIT_OK if ok else EXIT_FAILED
+    return worst_exit_code(codes)
