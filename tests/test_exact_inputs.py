@@ -28,8 +28,12 @@ TU_DAYS = 1.0 / math.sqrt(MU_SUN)
 #: Kelley's Earth -> Mars setting (Bryson, Dynamic Optimization, problem 4.7.21), the start of
 #: the transfers below: beta = 0.17 from a circular 1 AU orbit (exact_kelley_earth_mars.toml).
 KELLEY_BETA, MARS_AU = 0.17, 1.5237
-#: 6 time units, the spiral guess of problems/exact_kelley_earth_mars.toml (348.79 d).
-SPIRAL_DAYS = 6.0 * TU_DAYS
+#: Spiral guesses (problems/exact_kelley_earth_mars.toml uses 6 TU = 348.79 d). From such a crude
+#: guess, convergence depends on its duration by luck (issue 12: Kelley itself converges for 4 of
+#: 7 durations in 5.8-6.4 TU); these converge, with the same iterations when perturbed by 1e-6.
+SPIRAL_DAYS = 354.6  # 6.1 TU
+SPIRAL_DAYS_EQUATORIAL = 6.15 * TU_DAYS
+SPIRAL_DAYS_CIRCULAR = 6.0 * TU_DAYS
 ELEMENT_TOL = 1e-8  # the task's accuracy for the final state's elements (IPOPT tol is 1e-10)
 
 
@@ -74,19 +78,31 @@ def final_elements(result: E.ExactResult) -> dict[str, float]:
 # ---- the new terminal sets converge and reach their targets ------------------------------------
 
 
-def orbit_config(terminal: object, *, planar: bool = False, n: int = 40) -> E.ExactConfig:
-    """Kelley's start and sail, a spiral guess of 6 TU, two meshes (HS n/2, Lobatto-5 n), no
-    refinement (the terminal set is met on any mesh; the CLI test verifies a refined one)."""
+def orbit_config(
+    terminal: object,
+    *,
+    planar: bool = False,
+    n: int = 40,
+    mesh: tuple[float, ...] = (0.5, 1.0),
+    days: float = SPIRAL_DAYS,
+) -> E.ExactConfig:
+    """Kelley's start and sail, a spiral guess, two meshes (HS, then Lobatto-5 with n intervals),
+    no refinement (the terminal set is met on any mesh; the file test verifies a refined one)."""
     return E.ExactConfig(
         beta=KELLEY_BETA,
         initial=E.CircularInitial(1.0),
         terminal=terminal,  # type: ignore[arg-type]
         planar=planar,
         phases=(E.PhaseSpec(n),),
-        mesh_factors=(0.5, 1.0),
-        guess=E.SpiralGuess(SPIRAL_DAYS),
+        mesh_factors=mesh,
+        guess=E.SpiralGuess(days),
         max_refinements=0,
     )
+
+
+def circular_inclined(node: float | None = None) -> E.ExactConfig:
+    target = E.CircularTarget(MARS_AU, 2.0, node)
+    return orbit_config(target, n=60, mesh=(0.25, 1.0), days=SPIRAL_DAYS_CIRCULAR)
 
 
 @pytest.fixture(scope="module")
@@ -124,20 +140,19 @@ def planar_elements(tmp_path_factory: pytest.TempPathFactory) -> dict:
     f = d / "planar_elements.toml"
     f.write_text(PLANAR_ELEMENTS_FILE)
     code = main(["ocp", str(f), "--out", str(d / "out")])
-    doc = json.loads((d / "out" / "solution.json").read_text())
-    return {"code": code, "doc": doc}
+    return {"code": code, "doc": json.loads((d / "out" / "solution.json").read_text())}
 
 
-def test_planar_elements_target_from_the_cli_is_reached_and_verified(planar_elements: dict) -> None:
+def test_planar_elements_file_is_solved_reached_and_verified(planar_elements: dict) -> None:
     doc = planar_elements["doc"]
     assert planar_elements["code"] == 0, doc["status"]
-    assert doc["verification"]["passed"]
+    assert doc["success"] and doc["verification"]["passed"]
     tr = doc["trajectory"]
     el = rv2coe(tr["position"][-1], tr["velocity"][-1], tr["mu"])
     assert abs(el["a"] - MARS_AU) < ELEMENT_TOL
     assert abs(el["e"] - 0.1) < ELEMENT_TOL
-    r, v = np.asarray(tr["position"][-1]), np.asarray(tr["velocity"][-1])
-    assert r[0] * v[1] - r[1] * v[0] > 0  # prograde, like the start
+    r_f, v_f = np.asarray(tr["position"][-1]), np.asarray(tr["velocity"][-1])
+    assert r_f[0] * v_f[1] - r_f[1] * v_f[0] > 0  # prograde, like the start
     # a free periapsis is a relaxation of the circular target's e = 0: faster than Kelley's
     # 6.99319 TU (problems/exact_kelley_earth_mars.toml)
     assert doc["flight_time_tu"] < 6.99
@@ -160,7 +175,7 @@ def test_inclined_target_costs_time_over_the_coplanar_one(
 
 
 def test_circular_target_of_given_inclination_in_3d() -> None:
-    r = E.solve_exact(orbit_config(E.CircularTarget(MARS_AU, 2.0), n=60))
+    r = E.solve_exact(circular_inclined())
     assert r.success, r.message
     el = final_elements(r)
     assert abs(el["a"] - MARS_AU) < ELEMENT_TOL
@@ -171,20 +186,23 @@ def test_circular_target_of_given_inclination_in_3d() -> None:
 
 
 @pytest.mark.slow
-def test_equatorial_elements_target_in_3d_equals_the_planar_problem(planar_elements: dict) -> None:
+def test_equatorial_elements_target_in_3d_equals_the_planar_problem() -> None:
     # i = 0 in 3-D: the node is undefined and the plane is fixed; the optimum is the planar one
-    r = E.solve_exact(orbit_config(ElementsTarget(MARS_AU, 0.1, 0.0)))
-    assert r.success, r.message
-    planar = planar_elements["doc"]["flight_time_tu"]
-    assert abs(r.flight_time_tu - planar) < 1e-8 * planar
+    target = ElementsTarget(MARS_AU, 0.1)
+    planar = E.solve_exact(orbit_config(target, planar=True, days=SPIRAL_DAYS_EQUATORIAL))
+    r = E.solve_exact(
+        orbit_config(replace(target, inclination_deg=0.0), days=SPIRAL_DAYS_EQUATORIAL)
+    )
+    assert planar.success and r.success, (planar.message, r.message)
+    assert abs(r.flight_time_tu - planar.flight_time_tu) < 1e-8 * planar.flight_time_tu
     assert abs(final_elements(r)["i"]) < ELEMENT_TOL
 
 
 @pytest.mark.slow
 def test_giving_the_free_optimum_node_reproduces_it() -> None:
-    free = E.solve_exact(orbit_config(E.CircularTarget(MARS_AU, 2.0), n=60))
+    free = E.solve_exact(circular_inclined())
     node = final_elements(free)["node"]
-    given = E.solve_exact(orbit_config(E.CircularTarget(MARS_AU, 2.0, node), n=60))
+    given = E.solve_exact(circular_inclined(node))
     assert given.success, given.message
     assert abs(given.flight_time_tu - free.flight_time_tu) < 1e-8 * free.flight_time_tu
     assert angle_diff(final_elements(given)["node"], node) < ELEMENT_TOL
